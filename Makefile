@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m lerobot_emma.scripts.demo --out $(OUT) --scale $(SCALE) $(if $(CLEAN),--clean)
+	$(BIN)/python -m lerobot_emma.scripts.demo --out=$(OUT) --scale=$(SCALE) $(if $(CLEAN),--clean=true)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

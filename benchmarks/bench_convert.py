@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from lerobot_emma.datasets import testing
+from lerobot_emma import testing
 from lerobot_emma.datasets.human import HumanConvertConfig, build_human_episode
 from lerobot_emma.datasets.robot import RobotConvertConfig, build_aloha_episode
 from lerobot_emma.datasets.writer import Job, WriteOptions, convert_jobs, quiet_lerobot_logs

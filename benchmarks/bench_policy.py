@@ -1,10 +1,15 @@
 """Benchmark: EMMA policy training throughput and inference latency on CPU, next to LeRobot's ACT.
 
-Both policies run in this process on the same inputs: three 224x224 cameras (ego, two wrists) and the 14
-joints, batches of synthetic data in the shapes ``lerobot-train`` hands them. EMMA uses its default
-configuration (:class:`EmmaConfig`, with all its observation keys). The baseline is LeRobot's ACT (random
-init, VAE on, ``chunk_size`` = EMMA's, 16-D action = the robot command) with ``dim_feedforward`` chosen so
-its parameter count matches EMMA's.
+All policies run in this process on the same inputs: three 224x224 cameras (ego, two wrists) and the 14
+joints, batches of synthetic data in the shapes ``lerobot-train`` hands them. The EMMA-vs-ACT comparison is at
+the same input resolution: EMMA's default configuration (:class:`EmmaConfig`, with all its observation keys)
+with ``image_size=None``, so its ResNet-18 stems run on the 224x224 frames as ACT's ResNet-18 does (EMMA's
+default ``image_size=112`` would halve its input side and flatter the ratio). The baseline is LeRobot's ACT
+(random init, VAE on, ``chunk_size`` = EMMA's, 16-D action = the robot command) with ``dim_feedforward`` chosen so
+its parameter count matches EMMA's. A third row is the CPU preset (``EmmaConfig(preset="cpu")``: convnet stem at
+64 px, small trunk, bf16 autocast as ``lerobot-train`` / ``lerobot-eval`` run it): it gets the same 224x224
+inputs and resizes them to 64 px itself, as in ``lerobot-eval``; its ratio is against ACT at 224 px, i.e. the
+preset against the baseline, not a resolution-matched comparison.
 
 - training: samples/s of forward + backward + AdamW step, batch ``--policy-batch-size`` (EMMA: half human, half
   robot samples, as co-training does; ACT sees every camera of every sample).
@@ -12,14 +17,15 @@ its parameter count matches EMMA's.
   postprocessor (EMMA's includes the phase-aware decode into 16-D commands), median of ``--policy-repeats``.
 
 Targets from the issue: EMMA default config <= 100 ms per chunk on the 2-core dev machine, and an EMMA/ACT
-latency ratio <= 1.0 at matched parameter count. PASS/MISS is printed; the benchmark never fails on it.
-The dev machine is shared by several jobs, so timings there are contended; there two OpenMP threads spin
-against the other jobs (an order of magnitude slower), hence ``--policy-threads 1`` by default.
+latency ratio <= 1.0 at matched parameter count and input resolution. PASS/MISS is printed; the benchmark never
+fails on it. The dev machine is shared by several jobs, so timings there are contended; there two OpenMP threads
+spin against the other jobs (an order of magnitude slower), hence ``--policy-threads 1`` by default.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import time
 
@@ -37,7 +43,7 @@ from lerobot_emma.policies.emma.processor_emma import make_emma_pre_post_process
 NAME = "policy"
 TARGET_MS = 100.0
 TARGET_RATIO = 1.0
-COLUMNS = ("policy", "params M", "train samples/s", "inference ms/chunk", "ratio vs ACT")
+COLUMNS = ("policy", "backbone input", "params M", "train samples/s", "inference ms/chunk", "latency vs ACT")
 H, W = schema.IMAGE_SHAPE[:2]
 
 
@@ -122,6 +128,13 @@ def emma_train_batch(config: EmmaConfig, batch: int) -> dict[str, torch.Tensor]:
     return obs
 
 
+def precision(policy: torch.nn.Module) -> contextlib.AbstractContextManager:
+    """bf16 autocast when the policy's config asks for it (``use_amp``), as lerobot-train and lerobot-eval do."""
+    if getattr(policy.config, "use_amp", False):
+        return torch.autocast(device_type="cpu")
+    return contextlib.nullcontext()
+
+
 def train_rate(policy: torch.nn.Module, batch: dict, steps: int) -> float:
     """Samples per second of forward + backward + optimizer step (one untimed warm-up step)."""
     opt = torch.optim.AdamW(policy.parameters(), lr=1e-5)
@@ -130,7 +143,8 @@ def train_rate(policy: torch.nn.Module, batch: dict, steps: int) -> float:
     times = []
     for i in range(steps + 1):
         t0 = time.perf_counter()
-        loss, _ = policy.forward(batch)
+        with precision(policy):
+            loss, _ = policy.forward(batch)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -142,7 +156,7 @@ def train_rate(policy: torch.nn.Module, batch: dict, steps: int) -> float:
 def latency_ms(policy, pre, post, obs: dict, repeats: int) -> float:
     """Median ms per chunk: preprocessor + predict_action_chunk + postprocessor of the first step."""
     times = []
-    with torch.inference_mode():
+    with torch.inference_mode(), precision(policy):
         for i in range(repeats + 2):
             t0 = time.perf_counter()
             chunk = policy.predict_action_chunk(pre(dict(obs)))
@@ -163,14 +177,28 @@ def run(args: argparse.Namespace) -> dict:
         torch.set_num_threads(threads)
 
 
-def _run(args: argparse.Namespace) -> dict:
-    inputs, outputs = emma_features()
-    config = EmmaConfig(device="cpu", input_features=inputs, output_features=outputs)
-    emma = EmmaPolicy(config)
+def emma_case(config: EmmaConfig, batch_size: int) -> tuple[EmmaPolicy, object, object, dict]:
+    """An EMMA policy, its processors (unit per-source statistics) and a preprocessed training batch."""
+    policy = EmmaPolicy(config)
     widths = {schema.OBS_STATE: 14, schema.OBS_EE_POS: 6, schema.OBS_WAYPOINTS: 3 * schema.WAYPOINT_HISTORY}
     widths[schema.ACTION] = len(schema.ACTION_NAMES)
     unit = {key: {"mean": torch.zeros(n), "std": torch.ones(n)} for key, n in widths.items()}
-    emma_pre, emma_post = make_emma_pre_post_processors(config, source_stats={"human": unit, "robot": unit})
+    pre, post = make_emma_pre_post_processors(config, source_stats={"human": unit, "robot": unit})
+    return policy, pre, post, pre(emma_train_batch(config, batch_size))
+
+
+def backbone_input(image_size: int | None) -> str:
+    """The image size a backbone sees for the 224x224 inputs (EMMA resizes to ``image_size`` rows; None: as given)."""
+    return f"{H}x{W}" if image_size is None else f"{image_size}x{round(W * image_size / H)}"
+
+
+def _run(args: argparse.Namespace) -> dict:
+    inputs, outputs = emma_features()
+    features = {"device": "cpu", "input_features": inputs, "output_features": outputs}
+    config = EmmaConfig(image_size=None, **features)  # the default model at ACT's input resolution
+    preset = EmmaConfig(preset="cpu", **features)
+    emma, emma_pre, emma_post, emma_batch = emma_case(config, args.policy_batch_size)
+    cpu, cpu_pre, cpu_post, cpu_batch = emma_case(preset, args.policy_batch_size)
     act = matched_act(n_params(emma), config.chunk_size)
     stats = {key: {"mean": torch.zeros(3, 1, 1), "std": torch.ones(3, 1, 1)} for key in schema.IMAGE_KEYS}
     stats[schema.OBS_STATE] = {"mean": torch.zeros(14), "std": torch.ones(14)}
@@ -178,46 +206,48 @@ def _run(args: argparse.Namespace) -> dict:
     act.config.normalization_mapping = {k: NormalizationMode.MEAN_STD for k in ("VISUAL", "STATE", "ACTION")}
     act_pre, act_post = make_act_pre_post_processors(act.config, stats)
 
-    emma_batch = emma_pre(emma_train_batch(config, args.policy_batch_size))
     act_batch = observation(args.policy_batch_size)
     act_batch = {k: v for k, v in act_batch.items() if k in act.config.input_features}
     act_batch[schema.ACTION] = torch.randn(args.policy_batch_size, config.chunk_size, 16) * 0.2
     act_batch["action_is_pad"] = torch.zeros(args.policy_batch_size, config.chunk_size, dtype=torch.bool)
     act_batch = act_pre(act_batch)
 
-    rows = []
     obs = observation(1)
     act_obs = {k: v for k, v in obs.items() if k in act.config.input_features}
-    results = {}
-    for name, policy, pre, post, batch, inp in (
-        ("ACT (LeRobot, matched params)", act, act_pre, act_post, act_batch, act_obs),
-        ("EMMA (default config)", emma, emma_pre, emma_post, emma_batch, obs),
-    ):
+    cases = (
+        ("ACT (LeRobot, matched params)", None, act, act_pre, act_post, act_batch, act_obs),
+        ("EMMA (default config, image_size=None)", config.image_size, emma, emma_pre, emma_post, emma_batch, obs),
+        ("EMMA CPU preset (preset=cpu, bf16)", preset.image_size, cpu, cpu_pre, cpu_post, cpu_batch, obs),
+    )
+    rows, latency = [], {}
+    for name, image_size, policy, pre, post, batch, inp in cases:
         rate = train_rate(policy, batch, args.policy_train_steps)
-        ms = latency_ms(policy, pre, post, inp, args.policy_repeats)
-        results[name] = ms
+        latency[name] = latency_ms(policy, pre, post, inp, args.policy_repeats)
         rows.append(
             {
                 "policy": name,
+                "backbone input": backbone_input(image_size),
                 "params M": f"{n_params(policy) / 1e6:.2f}",
                 "train samples/s": f"{rate:.1f}",
-                "inference ms/chunk": f"{ms:.1f}",
+                "inference ms/chunk": f"{latency[name]:.1f}",
             }
         )
-    act_ms = results[rows[0]["policy"]]
-    emma_ms = results[rows[1]["policy"]]
+    act_ms, emma_ms, cpu_ms = (latency[case[0]] for case in cases)
     for row in rows:
-        row["ratio vs ACT"] = f"{results[row['policy']] / act_ms:.2f}"
+        row["latency vs ACT"] = f"{latency[row['policy']] / act_ms:.2f}"
     ratio = emma_ms / act_ms
     notes = [
-        f"{'PASS' if emma_ms <= TARGET_MS else 'MISS'}: EMMA inference {emma_ms:.1f} ms/chunk "
+        f"{'PASS' if emma_ms <= TARGET_MS else 'MISS'}: EMMA inference {emma_ms:.1f} ms/chunk at {H}x{W} "
         f"(target <= {TARGET_MS:.0f})",
-        f"{'PASS' if ratio <= TARGET_RATIO else 'MISS'}: EMMA/ACT latency ratio {ratio:.2f} (target <= {TARGET_RATIO})",
-        f"chunk_size {config.chunk_size}, EMMA image_size {config.image_size} (ACT runs its ResNet at {H}x{W}); "
-        f"ACT dim_feedforward {act.config.dim_feedforward}; torch threads {torch.get_num_threads()}",
+        f"{'PASS' if ratio <= TARGET_RATIO else 'MISS'}: EMMA/ACT latency ratio {ratio:.2f} at the same input "
+        f"resolution and parameter count (target <= {TARGET_RATIO})",
+        f"CPU preset: {cpu_ms:.1f} ms/chunk, {cpu_ms / act_ms:.2f}x ACT at {H}x{W}, {cpu_ms / emma_ms:.2f}x EMMA's "
+        "default config (the preset resizes the 224-px inputs to 64 px itself)",
+        f"chunk_size {config.chunk_size}; ACT dim_feedforward {act.config.dim_feedforward}; "
+        f"batch {args.policy_batch_size}; torch threads {torch.get_num_threads()}",
     ]
     return {
-        "title": "EMMA policy vs ACT on CPU (same process, same inputs)",
+        "title": f"EMMA policy vs ACT on CPU (same process, same {H}x{W} inputs, same backbone resolution)",
         "columns": COLUMNS,
         "rows": rows,
         "notes": notes,

@@ -34,7 +34,7 @@ from tqdm.auto import tqdm
 
 from lerobot_emma.geometry import integrate_unicycle, wrap_angle
 from lerobot_emma.retarget import RetargetConfig, _window_solver, retarget_navigation, retarget_objective
-from lerobot_emma.synthetic import feasible_unicycle_path, omnidirectional_human_path
+from lerobot_emma.testing.paths import feasible_unicycle_path, omnidirectional_human_path
 
 NAME = "retarget"
 FPS = 30.0

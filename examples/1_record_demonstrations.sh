@@ -6,7 +6,7 @@
 set -euo pipefail
 export HF_HUB_OFFLINE=1 MUJOCO_GL=egl
 
-lerobot-emma-record-human --task handover_wine --episodes 4 --seed 0 --out data/human_raw
+lerobot-emma-record-human --task=handover_wine --episodes=4 --seed=0 --out=data/human_raw
 
 lerobot-record --robot.type=emma_sim --robot.task=handover_wine --robot.static=true --robot.seed=0 \
   --robot.episode_time_s=20 --robot.reset_time_s=0 \

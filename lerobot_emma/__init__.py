@@ -2,10 +2,9 @@
 
 Importing this package registers every plugin class it provides with LeRobot (policy ``emma``, env
 ``emma``, robots ``emma`` and ``emma_sim``, teleoperator ``emma_expert``): each subpackage's
-``__init__`` imports its registered config modules.
+``__init__`` imports its registered config modules. No hardware SDK is imported here (see :mod:`.extras`).
 """
 
 __version__ = "0.1.0"
 
-from lerobot_emma import envs, policies, teleoperators  # noqa: E402, F401  (registration side effects)
-from lerobot_emma.robots import emma, emma_sim  # noqa: E402, F401
+from lerobot_emma import envs, policies, robots, teleoperators  # noqa: E402, F401  (registration side effects)

@@ -1,4 +1,4 @@
-"""Unsupervised phase identification and phase-aware control modulation (EMMA, Sec. IV-C, Alg. 1).
+"""Unsupervised phase identification (EMMA, Sec. IV-C, Alg. 1); phase-aware control is :mod:`.phase_control`.
 
 Labels: ``0`` = manipulation, ``1`` = navigation (the paper's convention, ``phi_i = pdf_i < tau_pdf``).
 
@@ -36,8 +36,6 @@ from scipy.stats import chi2, multivariate_normal
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
-from lerobot_emma.geometry import wrap_angle
-
 MANIPULATION = 0
 NAVIGATION = 1
 
@@ -46,13 +44,11 @@ __all__ = [
     "NAVIGATION",
     "PhaseConfig",
     "PhaseDiagnostics",
-    "arm_hold_mask",
     "enforce_min_duration",
     "gmm_density_threshold",
     "identify_phases",
     "identify_phases_with_diagnostics",
     "mean_over_frames",
-    "modulate_navigation",
     "plot_phases",
     "zone_log_density",
 ]
@@ -436,67 +432,6 @@ def mean_over_frames(pred: np.ndarray, truth: np.ndarray) -> float:
     if pred.size == 0:
         raise ValueError("mean_over_frames needs at least one frame")
     return float(np.mean(pred == truth))
-
-
-# ------------------------------------------------------------------------------------------ modulation
-def _nav_steps(phases: np.ndarray, k: int) -> np.ndarray:
-    phases = np.asarray(phases, dtype=float)
-    if phases.shape != (k,):
-        raise ValueError(f"phases must have shape (K,) = ({k},) matching nav_chunk, got {phases.shape}")
-    if not np.all(np.isfinite(phases)):
-        raise ValueError("phases must be finite (labels 0/1 or navigation probabilities)")
-    return phases > 0.5
-
-
-def arm_hold_mask(phases: np.ndarray) -> np.ndarray:
-    """Boolean (K,): True at navigation steps (P(nav) > 0.5), where the arms should hold their pose (IV-C)."""
-    phases = np.asarray(phases, dtype=float)
-    if phases.ndim != 1:
-        raise ValueError(f"phases must have shape (K,), got {phases.shape}")
-    return _nav_steps(phases, phases.shape[0])
-
-
-def modulate_navigation(nav_chunk: np.ndarray, phases: np.ndarray) -> np.ndarray:
-    """Phase-aware modulation of a predicted base chunk (paper IV-C); returns a new (K, 3) array.
-
-    ``nav_chunk`` (K, 3): future base poses (x, y, heading) in the base frame at time t, so the current pose
-    is the origin (0, 0, 0) and step k is the pose at t+k+1. ``phases`` (K,): phase of each future step,
-    0 manipulation / 1 navigation, or P(navigation) thresholded at 0.5 (exactly 0.5 counts as manipulation,
-    the conservative choice: the base holds). ``phases[0]`` is taken as the current phase.
-
-    * Current step manipulation: let j be the first navigation step. Steps k < j become
-      ``(k+1)/(j+1) * nav[j]`` -- a linear ramp from the current pose (virtual index -1) to waypoint j, the
-      heading ramping along the shortest arc, i.e. ``(k+1)/(j+1) * wrap(heading_j)``; steps >= j are left
-      unchanged. Without any navigation step the whole chunk is zeros (the base holds still).
-    * Current step navigation: each manipulation step is replaced by the last navigation-phase pose before
-      it (the current navigation endpoint), x, y and heading alike; navigation steps are unchanged.
-
-    Removes base drift from head sway during manipulation and makes phase switches smooth.
-    """
-    nav = np.asarray(nav_chunk, dtype=float)
-    if nav.ndim != 2 or nav.shape[1] != 3 or nav.shape[0] < 1:
-        raise ValueError(f"nav_chunk must have shape (K, 3) with K >= 1 (x, y, heading), got {nav.shape}")
-    if not np.all(np.isfinite(nav)):
-        raise ValueError("nav_chunk must be finite")
-    is_nav = _nav_steps(phases, nav.shape[0])
-    out = nav.copy()
-    if not is_nav[0]:
-        nav_idx = np.flatnonzero(is_nav)
-        if nav_idx.size == 0:
-            return np.zeros_like(nav)
-        j = int(nav_idx[0])
-        target = nav[j].copy()
-        target[2] = float(wrap_angle(target[2]))
-        alpha = (np.arange(j) + 1.0) / (j + 1.0)
-        out[:j] = alpha[:, None] * target[None, :]
-        return out
-    last = 0
-    for k in range(nav.shape[0]):
-        if is_nav[k]:
-            last = k
-        else:
-            out[k] = nav[last]
-    return out
 
 
 # ------------------------------------------------------------------------------------------------ plot

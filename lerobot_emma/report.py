@@ -3,7 +3,9 @@
 Training losses come from ``lerobot-train``'s log lines (the policy's per-head loss terms are logged next to
 ``loss`` as ``<head>_loss``), evaluation results from ``lerobot-eval``'s ``eval_info.json``: the EMMA env
 rewards the fraction of subtask stages reached, so ``max_reward * n_stages`` is the stage an episode got to
-(paper Fig. 5).
+(paper Fig. 5). How each episode ended (success, the failure reason or a timeout) comes from the EMMA env's
+outcome log line in lerobot-eval's output (:data:`lerobot_emma.envs.env.OUTCOME_LOG`), the training time of each
+checkpoint from the timestamps of lerobot-train's log lines.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Mapping, Sequence
+from datetime import datetime
 from pathlib import Path
 
 import matplotlib
@@ -18,11 +21,17 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
 
+from lerobot_emma.envs.env import OUTCOME_LOG  # noqa: E402
 from lerobot_emma.success_stats import clopper_pearson, two_proportion_z_test  # noqa: E402
 
 _TOKEN = re.compile(r"(?P<key>[A-Za-z_][\w/.]*):(?P<value>-?[\d.]+(?:e-?\d+)?)(?P<suffix>[KMBT]?)\b")
 _SUFFIX = {"": 1, "K": 1e3, "M": 1e6, "B": 1e9, "T": 1e12}
+_OUTCOME = re.compile(re.escape(OUTCOME_LOG).replace(re.escape("%s"), r"(\S+)"))
+_STAMP = r"(?P<time>\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)\s+\S+\s+"  # init_logging: "INFO <date> <file:line> msg"
+_TRAIN_START = re.compile(_STAMP + r"Start offline training")
+_CHECKPOINT = re.compile(_STAMP + r"Checkpoint policy after step (?P<step>\d+)")
 
 
 def parse_train_log(text: str) -> dict[str, list[tuple[int, float]]]:
@@ -137,3 +146,111 @@ def load_json(path: Path) -> dict:
         return json.loads(Path(path).read_text())
     except (OSError, json.JSONDecodeError) as err:
         raise ValueError(f"{path}: cannot read JSON ({err})") from err
+
+
+def episode_outcomes(eval_info: Mapping, log_text: str, first_seed: int, stage_names: Sequence[str]) -> list[dict]:
+    """Per evaluation episode (episode ``i`` on seed ``first_seed + i``): stages reached and how it ended.
+
+    ``result`` is ``success``, the env's failure reason (``collision``, ``dropped``, ``unsafe``, ...) or ``timeout``
+    (no outcome line: the episode ran out of ``--env.episode_length``); ``stage`` is the subtask it ended in.
+    The log's seeds and results must agree with ``eval_info.json``'s rewards: a mismatch is an error.
+    """
+    reached = stages_reached(eval_info, len(stage_names))
+    seeds = range(first_seed, first_seed + len(reached))
+    ended = {int(m[1]): m[2] for m in _OUTCOME.finditer(log_text) if m[1].isdigit()}
+    stray = sorted(set(ended) - set(seeds))
+    if stray:
+        raise ValueError(f"lerobot-eval log: episodes on seeds {stray}, outside {seeds.start}..{seeds[-1]}")
+    rows = []
+    for seed, k in zip(seeds, reached, strict=True):
+        result = ended.get(seed, "timeout")
+        if (result == "success") != (k == len(stage_names)):
+            raise ValueError(f"seed {seed}: the log says {result!r} but eval_info.json has {k} stages reached")
+        stage = "done" if result == "success" else stage_names[k]
+        rows.append({"seed": seed, "stages_reached": k, "result": result, "stage": stage})
+    return rows
+
+
+def failure_counts(outcomes: Sequence[Mapping], stage_names: Sequence[str]) -> dict[str, dict[str, int]]:
+    """Stage -> failure reason -> episodes that ended there for that reason (successes are not counted)."""
+    counts: dict[str, dict[str, int]] = {name: {} for name in stage_names}
+    for o in outcomes:
+        if o["result"] != "success":
+            counts[o["stage"]][o["result"]] = counts[o["stage"]].get(o["result"], 0) + 1
+    return counts
+
+
+def checkpoint_train_seconds(logs: Sequence[str]) -> dict[int, float]:
+    """Step -> training wall time when lerobot-train saved that checkpoint, over resumed runs (one log each).
+
+    Each run's time counts from its "Start offline training" line; a resumed run adds the time the previous runs
+    took up to their last checkpoint (work after it was lost and redone).
+    """
+    times: dict[int, float] = {}
+    offset = 0.0
+    for text in logs:
+        start = _TRAIN_START.search(text)
+        if start is None:
+            continue
+        t0 = datetime.fromisoformat(start["time"])
+        elapsed = 0.0
+        for m in _CHECKPOINT.finditer(text):
+            elapsed = (datetime.fromisoformat(m["time"]) - t0).total_seconds()
+            times[int(m["step"])] = offset + elapsed
+        offset += elapsed
+    return times
+
+
+def plot_learning_curve(
+    curves: Mapping[str, Sequence[Mapping]], chosen: Mapping[str, int], n_stages: int, out: Path
+) -> Path:
+    """Validation success of every checkpoint against training step and training wall time, per variant.
+
+    ``curves[variant]`` rows: ``step``, ``train_s``, ``rate`` (full-task success), ``mean_stages``; the chosen
+    checkpoint of each variant is circled.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for (ax, key, label), scale in zip(
+        ((axes[0], "step", "training step"), (axes[1], "train_s", "training wall time (min)")), (1.0, 60.0), strict=True
+    ):
+        for j, (variant, rows) in enumerate(curves.items()):
+            color = f"C{j}"
+            x = np.array([r[key] for r in rows], dtype=float) / scale
+            ax.plot(x, [r["rate"] for r in rows], "o-", color=color, label=f"{variant}: full-task success")
+            stages = [r["mean_stages"] / n_stages for r in rows]
+            ax.plot(x, stages, "s--", color=color, alpha=0.6, label=f"{variant}: mean stages reached / {n_stages}")
+            pick = next(r for r in rows if r["step"] == chosen[variant])
+            ax.plot(pick[key] / scale, pick["rate"], "o", ms=14, mfc="none", mec=color, mew=2)
+        ax.set(xlabel=label, ylim=(-0.03, 1.03))
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("validation success")
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.suptitle("Learning curve on the validation seeds (circled: chosen checkpoint)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def ego_framing(camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Height (m) and pitch below the horizon (deg) of the ego camera for rows of ``camera_pose`` (xyz + xyzw).
+
+    The camera has OpenCV axes (z optical), the world z points up.
+    """
+    pose = np.atleast_2d(np.asarray(camera_pose, dtype=np.float64))
+    optical = Rotation.from_quat(pose[:, 3:7]).apply([0.0, 0.0, 1.0])
+    return pose[:, 2], np.degrees(-np.arcsin(np.clip(optical[:, 2], -1.0, 1.0)))
+
+
+def plot_image_pair(images: Sequence[tuple[np.ndarray, str]], out: Path, title: str) -> Path:
+    """Images (HWC uint8) side by side, each with its caption."""
+    fig, axes = plt.subplots(1, len(images), figsize=(4.2 * len(images), 4.6))
+    for ax, (image, caption) in zip(np.atleast_1d(axes), images, strict=True):
+        ax.imshow(image)
+        ax.set_title(caption, fontsize=8)
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -39,6 +39,7 @@ import casadi as ca
 import numpy as np
 from tqdm.auto import tqdm
 
+from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
 from lerobot_emma.geometry import integrate_unicycle, unicycle_step, wrap_angle
 
 logger = logging.getLogger(__name__)
@@ -60,8 +61,8 @@ class RetargetConfig:
     lambda_pos: float = 25.0
     lambda_yaw: float = 2.0
     lambda_smooth: float = 1.0
-    v_max: float = 1.6  # m/s
-    omega_max: float = 1.5  # rad/s
+    v_max: float = MAX_LINEAR_VELOCITY  # m/s
+    omega_max: float = MAX_ANGULAR_VELOCITY  # rad/s
     # Commands per NLP; None solves the whole recording at once (exact but slow beyond ~1 min).
     window: int | None = 200
     # Commands solved past each seam and then discarded, so a window's end effects do not leak.

@@ -20,7 +20,7 @@ Frames
             Hand and gripper positions (``observation.ee_pos`` and the hand part of a predicted chunk)
             are expressed here, in the camera frame *at observation time t* (paper IV-A).
     base    the robot base at time t on the ground: x forward, y left, z up. For humans it is the
-            retargeted base pose of paper Eq. 1 (or, with ``--no-retarget``, the ground-projected head
+            retargeted base pose of paper Eq. 1 (or, with ``--convert.retarget=false``, the ground-projected head
             pose). Navigation targets are future base poses (x, y, heading) in this frame at t: our
             reading of the paper's "(x, y, omega)" navigation head, since a pose chunk integrates to
             the commands it implies.
@@ -48,8 +48,8 @@ from enum import IntEnum
 
 import numpy as np
 
+from lerobot_emma.embodiment.viperx import JOINT_NAMES as ARM_JOINT_NAMES
 from lerobot_emma.geometry import invert_pose, pose_matrix, se2_relative, transform_points
-from lerobot_emma.robots.viperx import JOINT_NAMES as ARM_JOINT_NAMES
 
 FPS = 30
 ROBOT_TYPE = "emma"

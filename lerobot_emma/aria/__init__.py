@@ -1,7 +1,11 @@
-"""Project Aria / MPS readers for the EMMA human-data pipeline (pandas/numpy, no projectaria-tools).
+"""The Project Aria / MPS formats, read and written (pandas/numpy; projectaria-tools only for VRS).
 
-``layout`` locates a recording's files, ``mps`` reads trajectories and hand poses, ``calibration``
-reads camera calibrations. All readers validate strictly and name the file in every error.
+``layout`` locates a recording's files, ``columns`` holds the MPS CSV column layouts, ``mps`` reads
+trajectories and hand poses, ``calibration`` reads camera calibrations, ``camera_models`` projects with them
+(pinhole, Fisheye624), ``rectify`` resamples Aria frames into the schema's upright pinhole camera (cv2),
+``align`` puts the streams on one clock, and ``writers`` writes every file of a recording (the simulated
+person and the fake recordings of tests and benchmarks use them). All readers validate strictly and name the
+file in every error. This package imports only the readers; import the other modules directly.
 """
 
 from .calibration import (

@@ -53,6 +53,7 @@ from .mps import MPSFormatError
 __all__ = [
     "FISHEYE624_PARAM_NAMES",
     "CameraCalibration",
+    "calibration_from_projectaria",
     "read_calibration_json",
     "read_online_calibration",
     "rgb_calibration",
@@ -262,6 +263,32 @@ def read_calibration_json(path: str | Path) -> CameraCalibration:
         model=_normalize_model(path, doc["model"], params.size, "model"),
         params=params,
         image_size=(w, h),
+    )
+
+
+# projectaria-tools ``CameraModelType`` names -> the model names of MPS files.
+PROJECTARIA_MODELS = {
+    "FISHEYE624": "FisheyeRadTanThinPrism",
+    "KANNALA_BRANDT_K3": "KannalaBrandtK3",
+    "LINEAR": "Linear",
+    "SPHERICAL": "Spherical",
+}
+
+
+def calibration_from_projectaria(calib: Any) -> CameraCalibration:
+    """Our :class:`CameraCalibration` from a projectaria-tools ``CameraCalibration`` (VRS or device calibration)."""
+    model = calib.get_model_name()
+    name = PROJECTARIA_MODELS.get(getattr(model, "name", str(model)).split(".")[-1])
+    if name is None:
+        raise ValueError(f"Aria camera {calib.get_label()!r}: unsupported projection model {model}")
+    width, height = (int(v) for v in calib.get_image_size())
+    return CameraCalibration(
+        label=str(calib.get_label()),
+        T_device_camera=np.asarray(calib.get_transform_device_camera().to_matrix(), dtype=np.float64),
+        model=name,
+        params=np.asarray(calib.get_projection_params(), dtype=np.float64),
+        image_size=(width, height),
+        serial_number=str(calib.get_serial_number()),
     )
 
 

@@ -43,6 +43,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from lerobot_emma.aria import columns as cols
+from lerobot_emma.aria.columns import TIMESTAMP as TIMESTAMP_COLUMN
+
 __all__ = [
     "HandPoses",
     "MPSFormatError",
@@ -54,7 +57,6 @@ __all__ = [
 ]
 
 QUAT_NORM_TOL = 1e-3
-TIMESTAMP_COLUMN = "tracking_timestamp_us"
 
 
 class MPSFormatError(ValueError):
@@ -201,8 +203,8 @@ def _numeric(csv: _Csv, columns: Sequence[str]) -> np.ndarray:
     bad = ~np.isfinite(out)
     if bad.any():
         row = int(np.argmax(bad.any(axis=1)))
-        cols = [columns[j] for j in np.flatnonzero(bad[row])]
-        raw = ", ".join(f"{c}={csv.df[c].iloc[row]!r}" for c in cols)
+        bad_columns = [columns[j] for j in np.flatnonzero(bad[row])]
+        raw = ", ".join(f"{c}={csv.df[c].iloc[row]!r}" for c in bad_columns)
         hint = ""
         if row == len(csv.df) - 1 and not csv.ends_with_newline:
             hint = " (last line without newline: file truncated?)"
@@ -271,33 +273,28 @@ def _select_uid(csv: _Csv, column: str, graph_uid: str | None) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def _read_trajectory(
-    path: str | Path,
-    *,
-    frame: str,
-    uid_column: str,
-    velocity_columns: list[str],
-    graph_uid: str | None,
-) -> Trajectory:
-    pos_cols = [f"t{a}_{frame}_device" for a in "xyz"]
-    quat_cols = [f"q{a}_{frame}_device" for a in "xyzw"]
-    grav_cols = [f"gravity_{a}_{frame}" for a in "xyz"]
-    required = [uid_column, TIMESTAMP_COLUMN, *pos_cols, *quat_cols, *grav_cols, "quality_score"]
+def _read_trajectory(path: str | Path, frame: str, graph_uid: str | None) -> Trajectory:
+    """T_<frame>_device of a closed-loop ("world") or open-loop ("odometry") trajectory file."""
+    uid_column = cols.UID[frame]
+    pos_cols = cols.position_columns(frame)
+    quat_cols = cols.quaternion_columns(frame)
+    grav_cols = cols.gravity_columns(frame)
+    required = [uid_column, TIMESTAMP_COLUMN, *pos_cols, *quat_cols, *grav_cols, cols.QUALITY]
     csv = _load_csv(path, required, string_columns=[uid_column])
     # Validate the whole file (row numbers then refer to the file), then keep the chosen graph.
     ts = _timestamps(csv)
     pos = _numeric(csv, pos_cols)
     quat = _unit_quaternions(csv, quat_cols)
     grav = _numeric(csv, grav_cols)
-    quality = _numeric(csv, ["quality_score"])[:, 0]
+    quality = _numeric(csv, [cols.QUALITY])[:, 0]
     header = set(csv.df.columns)
     utc = None
-    if "utc_timestamp_ns" in header:
-        utc = pd.to_numeric(csv.df["utc_timestamp_ns"], errors="coerce").to_numpy()
+    if cols.UTC_TIMESTAMP in header:
+        utc = pd.to_numeric(csv.df[cols.UTC_TIMESTAMP], errors="coerce").to_numpy()
         utc = utc.astype(np.int64) if np.isfinite(utc).all() else None
+    velocity_columns = cols.LINEAR_VELOCITY[frame]
     lin = _numeric(csv, velocity_columns) if set(velocity_columns) <= header else None
-    ang_cols = [f"angular_velocity_{a}_device" for a in "xyz"]
-    ang = _numeric(csv, ang_cols) if set(ang_cols) <= header else None
+    ang = _numeric(csv, cols.ANGULAR_VELOCITY) if set(cols.ANGULAR_VELOCITY) <= header else None
 
     keep = _select_uid(csv, uid_column, graph_uid)
     uid = str(csv.df[uid_column].astype(str).str.strip()[keep].iloc[0])
@@ -327,35 +324,17 @@ def read_closed_loop_trajectory(path: str | Path, graph_uid: str | None = None) 
 
     More than one ``graph_uid`` raises unless ``graph_uid`` selects one (see module docstring).
     """
-    return _read_trajectory(
-        path,
-        frame="world",
-        uid_column="graph_uid",
-        velocity_columns=[f"device_linear_velocity_{a}_device" for a in "xyz"],
-        graph_uid=graph_uid,
-    )
+    return _read_trajectory(path, "world", graph_uid)
 
 
 def read_open_loop_trajectory(path: str | Path, session_uid: str | None = None) -> Trajectory:
     """Read ``open_loop_trajectory.csv`` as validated T_odometry_device (drifts; prefer closed loop)."""
-    return _read_trajectory(
-        path,
-        frame="odometry",
-        uid_column="session_uid",
-        velocity_columns=[f"device_linear_velocity_{a}_odometry" for a in "xyz"],
-        graph_uid=session_uid,
-    )
+    return _read_trajectory(path, "odometry", session_uid)
 
 
 # --------------------------------------------------------------------------------------------
 # Hand tracking
 # --------------------------------------------------------------------------------------------
-
-_NORMAL_COLUMNS = {
-    (side, part): [f"n{a}_{side}_{part}_device" for a in "xyz"]
-    for side in ("left", "right")
-    for part in ("palm", "wrist")
-}
 
 
 def read_wrist_and_palm_poses(path: str | Path) -> HandPoses:
@@ -364,38 +343,26 @@ def read_wrist_and_palm_poses(path: str | Path) -> HandPoses:
     Positions are in the Aria device frame (metres). Columns are matched by header name, as the
     official projectaria_tools reader does (see module docstring about the v2 sample).
     """
-    side_cols = {
-        side: {
-            "conf": f"{side}_tracking_confidence",
-            "wrist": [f"t{a}_{side}_wrist_device" for a in "xyz"],
-            "palm": [f"t{a}_{side}_palm_device" for a in "xyz"],
-        }
-        for side in ("left", "right")
-    }
-    required = [TIMESTAMP_COLUMN]
-    for c in side_cols.values():
-        required += [c["conf"], *c["wrist"], *c["palm"]]
-    csv = _load_csv(path, required)
+    csv = _load_csv(path, cols.WRIST_AND_PALM_V1_COLUMNS)
     header = set(csv.df.columns)
-    normal_names = [n for cols in _NORMAL_COLUMNS.values() for n in cols]
-    present = [n for n in normal_names if n in header]
-    if present and len(present) != len(normal_names):
-        missing = [n for n in normal_names if n not in header]
+    present = [n for n in cols.HAND_NORMAL_COLUMNS if n in header]
+    if present and len(present) != len(cols.HAND_NORMAL_COLUMNS):
+        missing = [n for n in cols.HAND_NORMAL_COLUMNS if n not in header]
         raise _err(csv.path, f"v2 file with incomplete normal columns; missing: {', '.join(missing)}")
     version = 2 if present else 1
 
     ts = _timestamps(csv)
     out: dict[str, np.ndarray | None] = {}
-    for side, c in side_cols.items():
-        conf = _numeric(csv, [c["conf"]])[:, 0]
+    for side in cols.SIDES:
+        conf = _numeric(csv, [cols.confidence_column(side)])[:, 0]
         untracked = ~(conf > 0)
         out[f"{side}_confidence"] = conf
         for part in ("wrist", "palm"):
-            xyz = _numeric(csv, c[part])
+            xyz = _numeric(csv, cols.hand_point_columns(side, part))
             xyz[untracked] = np.nan
             out[f"{side}_{part}"] = xyz
             if version == 2:
-                normal = _numeric(csv, _NORMAL_COLUMNS[(side, part)])
+                normal = _numeric(csv, cols.hand_normal_columns(side, part))
                 normal[untracked] = np.nan
                 out[f"{side}_{part}_normal"] = normal
     return HandPoses(timestamps_us=ts, version=version, source=csv.path, **out)

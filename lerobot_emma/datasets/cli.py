@@ -1,15 +1,14 @@
-"""Command-line options shared by ``lerobot-emma-convert-human`` and ``lerobot-emma-convert-robot``."""
+"""What ``lerobot-emma-convert-human`` and ``lerobot-emma-convert-robot`` share: output options and the run."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
-from lerobot_emma import schema
 from lerobot_emma.datasets.writer import (
     ConversionError,
     Job,
@@ -20,54 +19,66 @@ from lerobot_emma.datasets.writer import (
 )
 
 
-def add_common_arguments(parser: argparse.ArgumentParser) -> None:
-    """Output, image size, encoding, parallelism, preview and hub flags."""
-    parser.add_argument("-o", "--output", type=Path, required=True, help="dataset folder to create")
-    parser.add_argument("--repo-id", default=None, help="dataset repo id (default: local/<output folder name>)")
-    parser.add_argument("--image-size", type=int, nargs=2, metavar=("HEIGHT", "WIDTH"), default=schema.IMAGE_SHAPE[:2])
-    parser.add_argument("--task", default=None, help="task description stored with every frame")
-    parser.add_argument("--num-workers", type=int, default=1, help="episodes converted in parallel processes")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing output dataset (atomically)")
-    parser.add_argument(
-        "--vcodec", default="h264", help="video codec (LeRobot's: h264, libsvtav1 as lerobot-record, hevc, ...)"
-    )
-    parser.add_argument(
-        "--no-streaming",
-        dest="streaming",
-        action="store_false",
-        help="LeRobot's default path (PNG per frame, encode at episode end) instead of streaming encoding",
-    )
-    parser.add_argument(
-        "--preview",
-        nargs="?",
-        const="preview.png",
-        default=None,
-        metavar="PNG",
-        help="write a frame grid of episode 0 (a bare file name goes inside the output; default preview.png)",
-    )
-    parser.add_argument("--push-to-hub", action="store_true", help="upload with LeRobotDataset.push_to_hub")
-    parser.add_argument("--private", action="store_true", help="create the hub repository as private")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+@dataclass(kw_only=True)
+class ConvertOutputConfig:
+    """Where and how a converter writes its LeRobotDataset."""
+
+    # Dataset folder to create (it must not exist, unless --overwrite=true).
+    output: Path
+    # Dataset repo id; none: local/<output folder name>.
+    repo_id: str | None = None
+    # Episodes converted in parallel processes.
+    num_workers: int = 1
+    # Replace an existing output dataset (atomically: an interrupted run keeps the previous one).
+    overwrite: bool = False
+    # Video codec, any of LeRobot's: h264, libsvtav1 (lerobot-record's default), hevc, ...
+    vcodec: str = "h264"
+    # false: LeRobot's default path (a PNG per frame, encoded at episode end) instead of streaming encoding.
+    streaming: bool = True
+    # Write a frame grid PNG of episode 0 here (a bare file name, e.g. preview.png, goes inside the output).
+    preview: Path | None = None
+    # Upload the dataset with LeRobotDataset.push_to_hub.
+    push_to_hub: bool = False
+    # Create the hub repository as private.
+    private: bool = False
+    # No progress bars.
+    quiet: bool = False
+
+    def __post_init__(self) -> None:
+        self.output = Path(self.output)
+        if self.num_workers < 1:
+            raise ValueError(f"--num_workers must be >= 1, got {self.num_workers}")
+        if self.private and not self.push_to_hub:
+            raise ValueError("--private=true only applies with --push_to_hub=true")
+        if self.repo_id is None:
+            self.repo_id = f"local/{self.output.name}"
+
+    def preview_path(self) -> Path | None:
+        """Where the preview PNG goes: ``preview`` itself, or inside the output for a bare file name."""
+        if self.preview is None:
+            return None
+        png = Path(self.preview)
+        return png if png.is_absolute() or png.parent != Path(".") else self.output / png
 
 
-def run_conversion(args: argparse.Namespace, jobs: Sequence[Job], fps: int, fovy_deg: float = 90.0) -> dict:
-    """Convert, optionally preview and push; exits with a one-line error for bad input."""
-    repo_id = args.repo_id or f"local/{args.output.name}"
-    options = WriteOptions(fps=fps, image_shape=(*args.image_size, 3), vcodec=args.vcodec, streaming=args.streaming)
+def run_conversion(
+    cfg: ConvertOutputConfig, jobs: Sequence[Job], fps: int, image_shape: tuple[int, int, int], fovy_deg: float = 90.0
+) -> dict:
+    """Convert, optionally preview and push, print the summary; exits with a one-line error for bad input."""
+    options = WriteOptions(fps=fps, image_shape=image_shape, vcodec=cfg.vcodec, streaming=cfg.streaming)
     try:
         with quiet_lerobot_logs():
             summary = convert_jobs(
-                jobs, args.output, repo_id, options, args.num_workers, args.overwrite, progress=not args.quiet
+                jobs, cfg.output, cfg.repo_id, options, cfg.num_workers, cfg.overwrite, progress=not cfg.quiet
             )
-        if args.preview:
+        png = cfg.preview_path()
+        if png is not None:
             from lerobot_emma.datasets.preview import save_preview
 
-            png = Path(args.preview)
-            png = png if png.is_absolute() or png.parent != Path(".") else args.output / png
-            summary["preview"] = str(save_preview(args.output, png, repo_id, fovy_deg=fovy_deg))
-        if args.push_to_hub:
-            push_to_hub(args.output, repo_id, private=args.private)
-            summary["pushed"] = repo_id
+            summary["preview"] = str(save_preview(cfg.output, png, cfg.repo_id, fovy_deg=fovy_deg))
+        if cfg.push_to_hub:
+            push_to_hub(cfg.output, cfg.repo_id, private=cfg.private)
+            summary["pushed"] = cfg.repo_id
     except (ConversionError, FileNotFoundError, ValueError) as exc:
         sys.exit(f"error: {exc}")
     if len(jobs) > 20:
@@ -77,4 +88,5 @@ def run_conversion(args: argparse.Namespace, jobs: Sequence[Job], fps: int, fovy
 
 
 def setup_logging() -> None:
+    """Warnings and errors only: the progress bars show the rest."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_emma.aria import CameraCalibration, read_frame_timestamps
+from lerobot_emma.aria.calibration import calibration_from_projectaria
 from lerobot_emma.aria.mps import MPSFormatError
 
 RGB_LABEL = "camera-rgb"
@@ -107,18 +108,7 @@ class VrsFrames:
 
     def calibration(self) -> CameraCalibration:
         """The factory calibration of the stream stored in the VRS file (as a :class:`CameraCalibration`)."""
-        calib = self.provider.get_device_calibration().get_camera_calib(self.label)
-        model = str(calib.get_model_name()).rsplit(".", 1)[-1]
-        names = {"FISHEYE624": "FisheyeRadTanThinPrism", "LINEAR": "Linear"}
-        width, height = (int(v) for v in calib.get_image_size())
-        return CameraCalibration(
-            label=self.label,
-            T_device_camera=np.asarray(calib.get_transform_device_camera().to_matrix(), dtype=np.float64),
-            model=names.get(model, model),
-            params=np.asarray(calib.get_projection_params(), dtype=np.float64),
-            image_size=(width, height),
-            serial_number=str(calib.get_serial_number()),
-        )
+        return calibration_from_projectaria(self.provider.get_device_calibration().get_camera_calib(self.label))
 
     def iter_frames(self, indices: Sequence[int]) -> Iterator[np.ndarray]:
         """RGB uint8 (H, W, 3) frames at ``indices``."""

@@ -30,10 +30,11 @@ from lerobot_emma import schema
 from lerobot_emma.aria import AriaRecording, read_closed_loop_trajectory, read_wrist_and_palm_poses, rgb_calibration
 from lerobot_emma.aria.align import MAX_HAND_GAP_US, device_poses_at, palms_in_world
 from lerobot_emma.aria.calibration import upright_T_device_camera
+from lerobot_emma.aria.camera_models import PinholeCamera
 from lerobot_emma.aria.mps import MPSFormatError
+from lerobot_emma.aria.rectify import Rectifier
 from lerobot_emma.datasets.episode import Episode, action_rows, zero_images
 from lerobot_emma.datasets.frames import VideoFrames, VrsFrames
-from lerobot_emma.datasets.rectify import PinholeCamera, Rectifier
 from lerobot_emma.geometry import ground_project, invert_pose, pose_to_position_quat, transform_points, wrap_angle
 from lerobot_emma.phase import PhaseConfig, identify_phases
 from lerobot_emma.retarget import RetargetConfig, retarget_navigation

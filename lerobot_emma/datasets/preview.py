@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from lerobot_emma import schema
-from lerobot_emma.datasets.rectify import PinholeCamera
+from lerobot_emma.aria.camera_models import PinholeCamera
 
 
 def save_preview(

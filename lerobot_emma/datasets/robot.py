@@ -4,10 +4,10 @@ Sources
     * ALOHA / Mobile ALOHA act-plus-plus HDF5 (:mod:`lerobot_emma.datasets.aloha_hdf5`): ``cam_high`` is the
       ego camera, ``cam_left_wrist`` / ``cam_right_wrist`` the wrist cameras.
     * A LeRobotDataset recorded by ``lerobot-record`` on the ``emma`` / ``emma_sim`` robots: ``observation.state``
-      in :data:`lerobot_emma.robots.rig.ROBOT_STATE_NAMES` order, ``action`` the 16-D
+      in :data:`lerobot_emma.robot_observation.ROBOT_STATE_NAMES` order, ``action`` the 16-D
       :data:`lerobot_emma.schema.ROBOT_COMMAND_NAMES`, cameras ``observation.images.{ego,wrist_left,wrist_right}``.
 
-Observations come from :class:`lerobot_emma.robots.rig.RobotObservationBuilder` (the function the env and the
+Observations come from :class:`lerobot_emma.robot_observation.RobotObservationBuilder` (the function the env and the
 robots use at run time): gripper positions by ViperX forward kinematics in the ego camera frame through the
 rig's hand-eye extrinsics, camera pose and waypoint history from the base odometry. Base poses are integrated
 from the base velocities (explicit Euler, :func:`lerobot_emma.geometry.integrate_unicycle`) when present.
@@ -37,17 +37,11 @@ import numpy as np
 from lerobot_emma import schema
 from lerobot_emma.datasets.aloha_hdf5 import ALOHA_FPS, CAMERAS, read_aloha_episode
 from lerobot_emma.datasets.episode import Episode, action_rows
+from lerobot_emma.embodiment import viperx
+from lerobot_emma.embodiment.rig import RigGeometry, grippers_in_base, world_T_base
 from lerobot_emma.geometry import integrate_unicycle, transform_points
 from lerobot_emma.phase import PhaseConfig, identify_phases
-from lerobot_emma.robots import viperx
-from lerobot_emma.robots.rig import (
-    ROBOT_STATE_NAMES,
-    RigGeometry,
-    RobotObservationBuilder,
-    grippers_in_base,
-    split_robot_state,
-    world_T_base,
-)
+from lerobot_emma.robot_observation import ROBOT_STATE_NAMES, RobotObservationBuilder, split_robot_state
 
 logger = logging.getLogger(__name__)
 

@@ -58,9 +58,10 @@ class WriteOptions:
     vcodec: str = "h264"  # any LeRobot codec; "libsvtav1" is lerobot-record's default
     streaming: bool = True
     encoder_threads: int | None = 1  # per camera stream (one encoder thread each); None: the codec decides
+    use_videos: bool = True  # False: cameras as PNG frames inside the parquet files (LeRobot's ``image`` dtype)
 
     def features(self) -> dict[str, dict]:
-        return schema.emma_features(self.image_shape, self.waypoint_history, use_videos=True)
+        return schema.emma_features(self.image_shape, self.waypoint_history, use_videos=self.use_videos)
 
 
 class ConversionError(RuntimeError):
@@ -91,7 +92,7 @@ def write_episode_dataset(episodes: Sequence[Episode], root: Path, repo_id: str,
         features=options.features(),
         root=root,
         robot_type=schema.ROBOT_TYPE,
-        use_videos=True,
+        use_videos=options.use_videos,
         rgb_encoder=_encoder_config(options),
         streaming_encoding=options.streaming,
         encoder_queue_maxsize=ENCODER_QUEUE,
@@ -174,6 +175,19 @@ def clean_stale_staging(output: Path) -> None:
             shutil.rmtree(path, ignore_errors=True)
 
 
+def new_staging_dir(output: Path) -> Path:
+    """A new empty folder beside ``output`` to build it in, named so that :func:`clean_stale_staging` finds it.
+
+    Stale staging folders of dead runs on ``output`` are removed first; renaming the finished result onto
+    ``output`` keeps the previous one whole if the process is killed.
+    """
+    output.parent.mkdir(parents=True, exist_ok=True)
+    clean_stale_staging(output)
+    staging = output.parent / f".{output.name}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    staging.mkdir()
+    return staging
+
+
 def convert_jobs(
     jobs: Sequence[Job],
     output: str | Path,
@@ -188,11 +202,8 @@ def convert_jobs(
     if not jobs:
         raise ConversionError("nothing to convert: no input episodes")
     if output.exists() and not overwrite:
-        raise ConversionError(f"{output}: output already exists (pass --overwrite to replace it)")
-    output.parent.mkdir(parents=True, exist_ok=True)
-    clean_stale_staging(output)
-    staging = output.parent / f".{output.name}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    staging.mkdir()
+        raise ConversionError(f"{output}: output already exists (pass --overwrite=true to replace it)")
+    staging = new_staging_dir(output)
     try:
         parts = [staging / "parts" / f"{i:05d}" for i in range(len(jobs))]
         (staging / "parts").mkdir()

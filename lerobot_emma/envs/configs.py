@@ -15,8 +15,8 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION
 
 from lerobot_emma import schema
+from lerobot_emma.embodiment.rig import CAMERA_NAMES
 from lerobot_emma.envs.tasks import TASKS
-from lerobot_emma.robots.rig import CAMERA_NAMES
 
 __all__ = ["GYM_NAMESPACE", "EmmaEnvConfig", "gym_id"]
 

@@ -15,13 +15,16 @@ key                            content                                        po
 ``embodiment`` (1), ``valid`` (5)  robot id, validity flags                   ``observation.embodiment`` / ``.valid``
 =============================  =============================================  =============================
 
-All non-image observations come from :class:`lerobot_emma.robots.rig.RobotObservationBuilder` (the robots'
+All non-image observations come from :class:`lerobot_emma.robot_observation.RobotObservationBuilder` (the robots'
 and converters' implementation). Action: the 16-D robot command (``schema.ROBOT_COMMAND_NAMES``).
 ``info``: ``is_success``, ``stage`` (current subtask), ``stages_reached``, ``stage_names``, ``failure``.
+``lerobot-eval`` keeps only ``is_success`` and the rewards, so a terminated episode also logs how it ended
+(:data:`OUTCOME_LOG`: seed, ``success`` or the failure reason, stage); an episode without that line timed out.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 
@@ -32,12 +35,19 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lerobot_emma import schema  # noqa: E402
+from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY  # noqa: E402
+from lerobot_emma.embodiment.rig import CAMERA_NAMES  # noqa: E402
 from lerobot_emma.envs import scene  # noqa: E402
-from lerobot_emma.envs.sim import MAX_OMEGA, MAX_V, READY_JOINTS, EmmaSimulation  # noqa: E402
+from lerobot_emma.envs.sim import READY_JOINTS, EmmaSimulation  # noqa: E402
 from lerobot_emma.envs.tasks import Task, TaskStatus, make_task  # noqa: E402
-from lerobot_emma.robots.rig import CAMERA_NAMES, RobotObservationBuilder  # noqa: E402
+from lerobot_emma.robot_observation import RobotObservationBuilder  # noqa: E402
 
-__all__ = ["OBS_KEY_TO_FEATURE", "EmmaEnv", "apply_layout"]
+__all__ = ["OBS_KEY_TO_FEATURE", "OUTCOME_LOG", "EmmaEnv", "apply_layout"]
+
+logger = logging.getLogger(__name__)
+
+#: Logged when an episode terminates, with its reset seed, ``success`` or the failure reason, and the stage.
+OUTCOME_LOG = "emma env: episode on seed %s ended: %s at stage %s"
 
 #: Raw env observation key -> the schema feature LeRobot maps it to.
 OBS_KEY_TO_FEATURE: dict[str, str] = {
@@ -113,13 +123,15 @@ class EmmaEnv(gym.Env):
         lo = np.full(len(schema.ROBOT_COMMAND_NAMES), -np.pi, dtype=np.float32)
         hi = -lo
         lo[[6, 13]], hi[[6, 13]] = 0.0, 1.0
-        lo[14:], hi[14:] = (-MAX_V, -MAX_OMEGA), (MAX_V, MAX_OMEGA)
+        lo[14:], hi[14:] = (-MAX_LINEAR_VELOCITY, -MAX_ANGULAR_VELOCITY), (MAX_LINEAR_VELOCITY, MAX_ANGULAR_VELOCITY)
         self.action_space = gym.spaces.Box(lo, hi, dtype=np.float32)
         self.status: TaskStatus | None = None
+        self._episode_seed: int | None = None
 
     # ---------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        self._episode_seed = seed
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         self._layout = self.task.sample_layout(self._rng)
@@ -138,9 +150,12 @@ class EmmaEnv(gym.Env):
         return self._observation(), self._info()
 
     def step(self, action: np.ndarray):
+        was_done = self.status is not None and self.status.done
         self.sim.apply(np.asarray(action, dtype=np.float64))
         status = self.task.update()
         terminated = status.done
+        if terminated and not was_done:
+            logger.info(OUTCOME_LOG, self._episode_seed, status.failure or "success", status.stage)
         reward = float(status.reached) / len(status.stages)
         return self._observation(), reward, terminated, False, self._info()
 

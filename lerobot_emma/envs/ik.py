@@ -12,9 +12,9 @@ import mink
 import mujoco
 import numpy as np
 
+from lerobot_emma.embodiment import rig as rig_lib
+from lerobot_emma.embodiment import viperx as vx
 from lerobot_emma.envs import mjcf
-from lerobot_emma.robots import rig as rig_lib
-from lerobot_emma.robots import viperx as vx
 
 __all__ = ["ArmIK", "rot_x", "rot_y", "rot_z"]
 

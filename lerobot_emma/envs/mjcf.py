@@ -1,8 +1,8 @@
-"""MJCF of the EMMA robot, generated from the ViperX 300s parameter table (``lerobot_emma.robots.viperx``).
+"""MJCF of the EMMA robot, generated from the ViperX 300s parameter table (``lerobot_emma.embodiment.viperx``).
 
 Why generated: the dataset converters compute gripper positions with ``viperx.forward_kinematics``;
 building the simulated arm from the very same table (joint origins, axes, limits, gripper travel)
-guarantees that the sim's gripper pose equals that FK (``tests/test_mjcf.py`` checks it). Only primitive
+guarantees that the sim's gripper pose equals that FK (``tests/envs/test_mjcf.py`` checks it). Only primitive
 geoms are used: nothing is downloaded, no mesh files.
 
 API
@@ -21,7 +21,7 @@ Naming (``<p>`` is the arm prefix, ``left_`` / ``right_`` in the robot)
     finger, target in metres of left-finger position); site ``<p>ee`` = ``ee_gripper_link``.
 
 Robot modelling choices (all in ``SimRobotGeometry``; arm mounts and ego camera in its ``rig``, the
-hand-eye geometry shared with ``lerobot_emma.robots.rig``)
+hand-eye geometry shared with ``lerobot_emma.embodiment.rig``)
     * Base: body ``base`` with planar joints ``base_x``, ``base_y`` (slides) and ``base_yaw`` (hinge about
       z), no actuators: the unicycle controller sets these kinematically (qpos/qvel), so the chassis
       stays flat, cannot slip sideways unless commanded, and still collides with the world.
@@ -48,8 +48,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from lerobot_emma.robots import viperx as vx
-from lerobot_emma.robots.rig import ArmMount, RigGeometry, rot_rpy
+from lerobot_emma.embodiment import viperx as vx
+from lerobot_emma.embodiment.rig import ArmMount, RigGeometry, rot_rpy
 
 __all__ = [
     "ARM_ACTUATOR_SUFFIXES",

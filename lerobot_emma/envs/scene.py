@@ -4,7 +4,7 @@ Every scene is the generated robot (``mjcf.emma_robot_element``) plus task objec
 tree, built from a :class:`SceneLayout` that the task samples from the episode seed. Only primitive geoms,
 nothing downloaded.
 
-Names (the contract with ``tasks.py``, the expert, the simulated person in ``human_demo.py`` and the demo)
+Names (the contract with ``tasks.py``, the expert, the simulated person in ``lerobot_emma/human_sim/`` and the demo)
     tables      body ``<table>`` (static), geom ``<table>_top``, site ``<table>_top`` at the centre of
                 the top surface; ``table`` (handover_wine), ``kitchen_table`` / ``dining_table``
                 (table_service). :data:`TABLE_HEIGHT` is the top surface height.

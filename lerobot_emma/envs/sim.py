@@ -23,14 +23,13 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lerobot_emma import schema  # noqa: E402
+from lerobot_emma.embodiment import viperx as vx  # noqa: E402
+from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY  # noqa: E402
+from lerobot_emma.embodiment.rig import CAMERA_NAMES  # noqa: E402
 from lerobot_emma.envs import mjcf  # noqa: E402
-from lerobot_emma.robots import viperx as vx  # noqa: E402
-from lerobot_emma.robots.rig import CAMERA_NAMES  # noqa: E402
 
-__all__ = ["MAX_OMEGA", "MAX_V", "READY_JOINTS", "EmmaSimulation", "clamp_base_command"]
+__all__ = ["READY_JOINTS", "EmmaSimulation", "clamp_base_command"]
 
-MAX_V = 1.6  # m/s, TRACER limit used by the retargeting too
-MAX_OMEGA = 1.5  # rad/s
 #: Arm "ready" pose: grippers raised in front of the chassis, horizontal, above table height.
 READY_ARM = np.array([0.0, -0.449, 1.291, 0.0, -0.844, 0.0])
 READY_JOINTS = np.concatenate([READY_ARM, [1.0], READY_ARM, [1.0]])
@@ -40,7 +39,8 @@ def clamp_base_command(v: float, omega: float) -> tuple[float, float]:
     """The unicycle command clamped to the TRACER limits (non-finite values become 0)."""
     v = float(v) if math.isfinite(v) else 0.0
     omega = float(omega) if math.isfinite(omega) else 0.0
-    return float(np.clip(v, -MAX_V, MAX_V)), float(np.clip(omega, -MAX_OMEGA, MAX_OMEGA))
+    v_max, omega_max = MAX_LINEAR_VELOCITY, MAX_ANGULAR_VELOCITY
+    return float(np.clip(v, -v_max, v_max)), float(np.clip(omega, -omega_max, omega_max))
 
 
 class EmmaSimulation:
@@ -61,6 +61,7 @@ class EmmaSimulation:
         self.image_shape = tuple(image_shape)
         self.render_enabled = render
         self._renderer: mujoco.Renderer | None = None
+        self._view_renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._base_qpos = np.array([model.joint(n).qposadr[0] for n in mjcf.BASE_JOINT_NAMES])
         self._base_qvel = np.array([model.joint(n).dofadr[0] for n in mjcf.BASE_JOINT_NAMES])
         self._arm_qpos = {
@@ -170,13 +171,16 @@ class EmmaSimulation:
         return out
 
     def render_view(self, camera: str = "overview", height: int = 240, width: int = 320) -> np.ndarray:
-        """One uint8 frame of any camera at any size (for videos)."""
-        renderer = mujoco.Renderer(self.model, height, width)
-        try:
-            renderer.update_scene(self.data, camera=camera)
-            return renderer.render().copy()
-        finally:
-            renderer.close()
+        """One uint8 frame of any camera at any size (for videos); one renderer per size, kept until close.
+
+        Creating a renderer costs ~0.1 s (an OpenGL context), more than 20 frames: ``lerobot-eval`` calls
+        this every step while it records an episode video.
+        """
+        renderer = self._view_renderers.get((height, width))
+        if renderer is None:
+            renderer = self._view_renderers[(height, width)] = mujoco.Renderer(self.model, height, width)
+        renderer.update_scene(self.data, camera=camera)
+        return renderer.render().copy()
 
     def contacts(self) -> np.ndarray:
         """(ncon, 2) geom ids of the active contacts (cached until the next physics step)."""
@@ -214,10 +218,13 @@ class EmmaSimulation:
         return touch_l, touch_r
 
     def close(self) -> None:
-        """Release the renderer."""
+        """Release the renderers."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        for renderer in self._view_renderers.values():
+            renderer.close()
+        self._view_renderers.clear()
 
 
 def _subtree_bodies(model: mujoco.MjModel, root: int) -> list[int]:

@@ -28,11 +28,15 @@ with ``int()`` after a float multiply, so e.g. 1.001 m/s becomes 1000 mm/s there
 int16 raise instead of wrapping. pyagxrobots keeps all decoded state in a module-level global dict, so it is
 used only as an independent reference in the tests, never as the driver.
 
+python-can (extra ``hardware``) is imported when a frame is built or a :class:`TracerBase` is created, not
+with this module: the plugin imports :class:`TracerConfig` to register ``--robot.type=emma`` on any install.
+
 Safety behaviour of :class:`TracerBase`:
 
 - ``send_velocity`` clamps to ``|v| <= v_max`` and ``|omega| <= omega_max`` (hardware caps 1.6 m/s and
-  1.5 rad/s; the config may only lower them). NaN/inf raises ``ValueError`` *and* commands a stop (zero
-  velocity): a policy emitting garbage should not keep the base moving on a stale command.
+  1.5 rad/s, :mod:`lerobot_emma.embodiment.base`; the config may only lower them). NaN/inf raises
+  ``ValueError`` *and* commands a stop (zero velocity): a policy emitting garbage should not keep the base
+  moving on a stale command.
 - A control thread re-sends the current command at ``control_rate`` and, when no ``send_velocity`` arrived
   within ``watchdog_timeout`` (default 0.2 s), switches the command to zero (the watchdog).
 - Missing feedback for longer than ``feedback_timeout``, or a ``can.CanError`` while sending/receiving,
@@ -56,9 +60,14 @@ import struct
 import threading
 import time
 from dataclasses import dataclass, field
-from types import TracebackType
+from types import ModuleType, TracebackType
+from typing import TYPE_CHECKING
 
-import can
+from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
+from lerobot_emma.extras import import_extra
+
+if TYPE_CHECKING:
+    import can
 
 logger = logging.getLogger(__name__)
 
@@ -77,11 +86,12 @@ ANGULAR_SCALE = 1000.0  # units per rad/s (0.001 rad/s)
 BATTERY_SCALE = 0.1  # V per unit
 ODOMETRY_SCALE = 0.001  # m per unit (mm)
 
-# Hardware limits of the TRACER (issue #6 safety spec); configs may only lower them.
-TRACER_V_MAX = 1.6
-TRACER_OMEGA_MAX = 1.5
-
 _INT16_MIN, _INT16_MAX = -(2**15), 2**15 - 1
+
+
+def import_can() -> ModuleType:
+    """python-can, imported on first use: the plugin (which imports :class:`TracerConfig`) loads without it."""
+    return import_extra("can", "python-can", "hardware", "The AgileX TRACER base (CAN bus)")
 
 
 # --- errors -------------------------------------------------------------------------------------------------
@@ -113,8 +123,8 @@ class TracerConfig:
     channel: str = "can0"
     interface: str = "socketcan"
     bitrate: int = 500_000
-    v_max: float = TRACER_V_MAX
-    omega_max: float = TRACER_OMEGA_MAX
+    v_max: float = MAX_LINEAR_VELOCITY
+    omega_max: float = MAX_ANGULAR_VELOCITY
     watchdog_timeout: float = 0.2
     feedback_timeout: float = 0.5
     connect_timeout: float = 1.0
@@ -122,10 +132,10 @@ class TracerConfig:
     send_timeout: float = 0.05
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.v_max <= TRACER_V_MAX:
-            raise ValueError(f"v_max must be in (0, {TRACER_V_MAX}] m/s, got {self.v_max}")
-        if not 0.0 < self.omega_max <= TRACER_OMEGA_MAX:
-            raise ValueError(f"omega_max must be in (0, {TRACER_OMEGA_MAX}] rad/s, got {self.omega_max}")
+        if not 0.0 < self.v_max <= MAX_LINEAR_VELOCITY:
+            raise ValueError(f"v_max must be in (0, {MAX_LINEAR_VELOCITY}] m/s, got {self.v_max}")
+        if not 0.0 < self.omega_max <= MAX_ANGULAR_VELOCITY:
+            raise ValueError(f"omega_max must be in (0, {MAX_ANGULAR_VELOCITY}] rad/s, got {self.omega_max}")
         for name in ("watchdog_timeout", "feedback_timeout", "connect_timeout", "control_rate", "send_timeout"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -204,14 +214,14 @@ def _check(msg: can.Message, arbitration_id: int, dlc: int) -> None:
 
 def encode_enable_can_mode() -> can.Message:
     """0x421 [0x01]: switch the base to CAN command mode."""
-    return can.Message(arbitration_id=CTRL_MODE_CONFIG_ID, data=[CAN_COMMAND_MODE], is_extended_id=False)
+    return import_can().Message(arbitration_id=CTRL_MODE_CONFIG_ID, data=[CAN_COMMAND_MODE], is_extended_id=False)
 
 
 def encode_motion_command(v: float, omega: float) -> can.Message:
     """0x111 motion command from linear v [m/s] and angular omega [rad/s] (rounded, not clamped)."""
     lin = _to_int16(v, LINEAR_SCALE, "v")
     ang = _to_int16(omega, ANGULAR_SCALE, "omega")
-    return can.Message(
+    return import_can().Message(
         arbitration_id=MOTION_COMMAND_ID, data=struct.pack(">hhhh", lin, ang, 0, 0), is_extended_id=False
     )
 
@@ -221,7 +231,7 @@ def encode_light_command(
 ) -> can.Message:
     """0x121 light command with light control enabled."""
     data = [0x01, front_mode, front_custom, rear_mode, rear_custom, 0, 0, 0]
-    return can.Message(arbitration_id=LIGHT_COMMAND_ID, data=data, is_extended_id=False)
+    return import_can().Message(arbitration_id=LIGHT_COMMAND_ID, data=data, is_extended_id=False)
 
 
 def decode_motion_command(msg: can.Message) -> tuple[float, float]:
@@ -280,6 +290,7 @@ class TracerBase:
 
     def __init__(self, config: TracerConfig | None = None) -> None:
         self.config = config or TracerConfig()
+        self._can = import_can()
         self._bus: can.BusABC | None = None
         self._tx_lock = threading.RLock()  # serialises "choose command + send" between caller and control thread
         self._state_lock = threading.Lock()
@@ -305,7 +316,7 @@ class TracerBase:
         """Open the bus, enable CAN command mode and wait for feedback; raise TracerConnectionError if none."""
         if self._bus is not None:
             raise TracerError(f"TRACER on {self._where} is already connected")
-        cfg = self.config
+        cfg, can = self.config, self._can
         try:
             self._bus = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
         except (can.CanError, OSError, ValueError) as e:
@@ -471,7 +482,7 @@ class TracerBase:
             raise TracerBusError(f"bus on {self._where} is closed")
         try:
             bus.send(msg, timeout=self.config.send_timeout)
-        except can.CanError as e:
+        except self._can.CanError as e:
             raise TracerBusError(f"CAN send of 0x{msg.arbitration_id:03X} failed on {self._where}: {e}") from e
 
     def _send_or_fault(self, msg: can.Message) -> None:
@@ -515,7 +526,7 @@ class TracerBase:
         while not self._stop_event.is_set():
             try:
                 msg = bus.recv(timeout=0.02)
-            except (can.CanError, OSError) as e:
+            except (self._can.CanError, OSError) as e:
                 if not self._stop_event.is_set():
                     self._latch(TracerBusError(f"CAN receive failed on {self._where}: {e}"))
                 return

@@ -1,84 +1,86 @@
 """``lerobot-emma-convert-human``: Aria recordings -> one LeRobotDataset v3 in the EMMA schema.
 
-Each positional argument is a recording folder (layout: :mod:`lerobot_emma.aria.layout`; RGB from a VRS file
-through projectaria-tools or from an exported ``rgb.mp4`` + ``rgb_timestamps.csv``). Example::
+Each recording folder becomes one episode (layout: :mod:`lerobot_emma.aria.layout`; RGB from a VRS file through
+projectaria-tools or from an exported ``rgb.mp4`` + ``rgb_timestamps.csv``). ``--recordings`` takes a folder, a
+glob pattern (quoted, so that the converter expands it) or a list of them. Example::
 
-    lerobot-emma-convert-human recordings/rec_* -o data/human --fps 30 --num-workers 2 --preview
+    lerobot-emma-convert-human --recordings='recordings/rec_*' --output=data/human --convert.fps=30 \\
+        --num_workers=2 --preview=preview.png
 """
 
-from __future__ import annotations
+import glob
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
-import argparse
+from lerobot.configs import parser
 
-from lerobot_emma.datasets.cli import add_common_arguments, run_conversion, setup_logging
+from lerobot_emma.datasets.cli import ConvertOutputConfig, run_conversion, setup_logging
 from lerobot_emma.datasets.human import HumanConvertConfig, build_human_episode
 from lerobot_emma.datasets.writer import Job
+from lerobot_emma.scripts import console_entry
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="lerobot-emma-convert-human", description=__doc__.splitlines()[0])
-    parser.add_argument("recordings", nargs="+", help="Aria recording folders (one episode each)")
-    add_common_arguments(parser)
-    parser.add_argument("--fps", type=int, default=None, help="output rate (default: the RGB rate)")
-    parser.add_argument("--fovy", type=float, default=90.0, help="vertical field of view of the rectified camera")
-    parser.add_argument(
-        "--upright",
-        choices=("auto", "rotate", "none"),
-        default="auto",
-        help="rotate stored frames upright (auto: for the Aria fisheye sensor)",
-    )
-    parser.add_argument("--no-antialias", dest="antialias", action="store_false")
-    parser.add_argument(
-        "--calibration",
-        choices=("auto", "vrs"),
-        default="auto",
-        help="auto: calibration.json or online_calibration.jsonl; vrs: the VRS factory calibration",
-    )
-    parser.add_argument(
-        "--no-retarget",
-        dest="retarget",
-        action="store_false",
-        help="raw ground-projected head poses as navigation (paper's w/o retargeting ablation)",
-    )
-    return parser
+@dataclass(kw_only=True)
+class ConvertHumanConfig(ConvertOutputConfig):
+    """Aria recordings -> one LeRobotDataset in the EMMA schema."""
+
+    # Aria recording folders, one episode each: a folder, a glob pattern ('data/human_raw/episode_*') or a list
+    # of them ('[rec_a,rec_b]').
+    recordings: list[str] | str
+    # How each recording becomes an episode: --convert.fps (default: the RGB rate), --convert.task,
+    # --convert.image_height / image_width, --convert.retarget=false (the w/o retargeting ablation), ...
+    convert: HumanConvertConfig = field(default_factory=HumanConvertConfig)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.recordings = [self.recordings] if isinstance(self.recordings, str) else list(self.recordings)
+        if not self.recordings:
+            raise ValueError("--recordings: give at least one recording folder or glob pattern")
 
 
-def main(argv: list[str] | None = None) -> dict:
-    """Entry point of ``lerobot-emma-convert-human``."""
-    setup_logging()
-    args = build_parser().parse_args(argv)
-    config = HumanConvertConfig(
-        fps=args.fps,
-        image_height=args.image_size[0],
-        image_width=args.image_size[1],
-        fovy_deg=args.fovy,
-        upright=args.upright,
-        antialias=args.antialias,
-        calibration=args.calibration,
-        retarget=args.retarget,
-        task=args.task or HumanConvertConfig.task,
-    )
-    fps = args.fps
-    if fps is None:  # the RGB rate of the first recording; every recording must share it
-        from lerobot_emma.aria import AriaRecording, read_frame_timestamps
-        from lerobot_emma.datasets.human import rgb_rate
-
-        rec = AriaRecording.from_folder(args.recordings[0])
-        if rec.rgb_source == "video":
-            fps = rgb_rate(read_frame_timestamps(rec.rgb_timestamps), rec.rgb_timestamps)
+def recording_folders(entries: list[str]) -> list[Path]:
+    """The recording folders named by ``entries`` (folders and glob patterns), sorted."""
+    folders: list[Path] = []
+    for entry in entries:
+        if glob.has_magic(entry):
+            matches = [Path(p) for p in glob.glob(entry) if Path(p).is_dir()]
+            if not matches:
+                raise FileNotFoundError(f"--recordings: no folder matches {entry!r}")
+            folders += matches
         else:
-            from lerobot_emma.datasets.frames import VrsFrames
-
-            fps = rgb_rate(VrsFrames(rec.vrs).timestamps_us, rec.vrs)
-        config.fps = fps
-    jobs = [Job(build_human_episode, (path, config), str(path)) for path in sorted(args.recordings)]
-    return run_conversion(args, jobs, fps, fovy_deg=args.fovy)
+            folders.append(Path(entry))
+    return sorted(folders)
 
 
-def cli() -> None:
-    """Console-script entry point: ``main`` returns its summary for library use, which must not become the exit code."""
-    main()
+def rgb_fps(folder: Path) -> int:
+    """The RGB frame rate of a recording, from its frame timestamps."""
+    from lerobot_emma.aria import AriaRecording, read_frame_timestamps
+    from lerobot_emma.datasets.human import rgb_rate
 
+    rec = AriaRecording.from_folder(folder)
+    if rec.rgb_source == "video":
+        return rgb_rate(read_frame_timestamps(rec.rgb_timestamps), rec.rgb_timestamps)
+    from lerobot_emma.datasets.frames import VrsFrames
+
+    return rgb_rate(VrsFrames(rec.vrs).timestamps_us, rec.vrs)
+
+
+@parser.wrap()
+def main(cfg: ConvertHumanConfig) -> dict:
+    """Convert ``cfg.recordings`` into ``cfg.output``; returns the summary it prints."""
+    setup_logging()
+    try:
+        folders = recording_folders(cfg.recordings)
+        # Without --convert.fps: the RGB rate of the first recording; every recording must share it.
+        convert = cfg.convert if cfg.convert.fps is not None else replace(cfg.convert, fps=rgb_fps(folders[0]))
+    except (FileNotFoundError, ValueError) as exc:
+        sys.exit(f"error: {exc}")
+    jobs = [Job(build_human_episode, (folder, convert), str(folder)) for folder in folders]
+    return run_conversion(cfg, jobs, convert.fps, convert.image_shape, fovy_deg=convert.fovy_deg)
+
+
+cli = console_entry(main)
 
 if __name__ == "__main__":
-    main()
+    cli()

@@ -1,49 +1,51 @@
 """``lerobot-emma-convert-robot``: robot episodes -> one LeRobotDataset v3 in the EMMA schema.
 
-Inputs: ALOHA / Mobile ALOHA act-plus-plus HDF5 episodes (files, or folders of ``*.hdf5``), or with
-``--lerobot-root`` a dataset recorded by ``lerobot-record`` on the ``emma`` / ``emma_sim`` robot. Example::
+Inputs: ALOHA / Mobile ALOHA act-plus-plus HDF5 episodes (``--episodes``: files, or folders of ``*.hdf5``), and/or
+with ``--lerobot_root`` a dataset recorded by ``lerobot-record`` on the ``emma`` / ``emma_sim`` robot. Example::
 
-    lerobot-emma-convert-robot aloha_episodes/ -o data/robot --fps 30 --num-workers 2
+    lerobot-emma-convert-robot --episodes=aloha_episodes --output=data/robot --convert.fps=30 --num_workers=2
 """
 
-from __future__ import annotations
-
-import argparse
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from lerobot_emma.datasets.cli import add_common_arguments, run_conversion, setup_logging
+from lerobot.configs import parser
+
+from lerobot_emma.datasets.cli import ConvertOutputConfig, run_conversion, setup_logging
 from lerobot_emma.datasets.robot import (
-    GRIPPER_UNITS,
-    JOINT_UNITS,
     RobotConvertConfig,
     build_aloha_episode,
     build_lerobot_episode,
     lerobot_episode_count,
 )
 from lerobot_emma.datasets.writer import Job
-from lerobot_emma.schema import FPS
+from lerobot_emma.scripts import console_entry
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="lerobot-emma-convert-robot", description=__doc__.splitlines()[0])
-    parser.add_argument("episodes", nargs="*", type=Path, help="HDF5 episode files or folders of *.hdf5")
-    parser.add_argument("--lerobot-root", type=Path, default=None, help="a dataset recorded on emma / emma_sim")
-    parser.add_argument("--lerobot-repo-id", default="local/emma_record", help="repo id of --lerobot-root")
-    parser.add_argument("--episode-indices", type=int, nargs="*", default=None, help="episodes of --lerobot-root")
-    add_common_arguments(parser)
-    parser.add_argument("--fps", type=int, default=FPS, help=f"output rate (default {FPS}, the schema's)")
-    parser.add_argument("--source-fps", type=int, default=None, help="HDF5 recording rate (default 50, ALOHA's)")
-    parser.add_argument("--crop", choices=("center", "none"), default="center")
-    parser.add_argument("--joint-unit", choices=JOINT_UNITS, default="rad")
-    parser.add_argument("--gripper-unit", choices=GRIPPER_UNITS, default=None, help="default: normalized")
-    parser.add_argument(
-        "--mobile",
-        choices=("auto", "yes", "no"),
-        default="auto",
-        help="auto: mobile when base velocities are present and non-zero",
-    )
-    return parser
+@dataclass(kw_only=True)
+class ConvertRobotConfig(ConvertOutputConfig):
+    """Robot episodes (ALOHA HDF5, lerobot-record datasets of emma / emma_sim) -> one LeRobotDataset."""
+
+    # HDF5 episode files or folders of *.hdf5: one path or a list ('[ep_0.hdf5,more_episodes]').
+    episodes: list[Path] | Path = field(default_factory=list)
+    # A dataset recorded by lerobot-record on emma / emma_sim.
+    lerobot_root: Path | None = None
+    # Repo id of --lerobot_root.
+    lerobot_repo_id: str = "local/emma_record"
+    # Episodes of --lerobot_root to convert (default: all), e.g. '[0,2,5]'.
+    episode_indices: list[int] | None = None
+    # How each episode is converted: --convert.fps, --convert.task, --convert.crop=none, --convert.joint_unit=deg,
+    # --convert.gripper_unit, --convert.mobile=yes, --convert.source_fps (HDF5 rate, default ALOHA's 50), ...
+    convert: RobotConvertConfig = field(default_factory=RobotConvertConfig)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.episodes = [Path(self.episodes)] if isinstance(self.episodes, str | Path) else list(self.episodes)
+        if not self.episodes and self.lerobot_root is None:
+            raise ValueError("no input episodes: give --episodes (HDF5 files or folders) and/or --lerobot_root")
+        if self.episode_indices is not None and self.lerobot_root is None:
+            raise ValueError("--episode_indices selects episodes of --lerobot_root, which is not given")
 
 
 def hdf5_files(paths: list[Path]) -> list[Path]:
@@ -60,46 +62,33 @@ def hdf5_files(paths: list[Path]) -> list[Path]:
     return files
 
 
-def main(argv: list[str] | None = None) -> dict:
-    """Entry point of ``lerobot-emma-convert-robot``."""
+@parser.wrap()
+def main(cfg: ConvertRobotConfig) -> dict:
+    """Convert the configured episodes into ``cfg.output``; returns the summary it prints."""
     setup_logging()
-    args = build_parser().parse_args(argv)
-    config = RobotConvertConfig(
-        fps=args.fps,
-        source_fps=args.source_fps,
-        image_height=args.image_size[0],
-        image_width=args.image_size[1],
-        crop=args.crop,
-        joint_unit=args.joint_unit,
-        gripper_unit=args.gripper_unit,
-        mobile=args.mobile,
-        task=args.task or RobotConvertConfig.task,
-    )
+    convert = cfg.convert
     try:
-        jobs = [Job(build_aloha_episode, (path, config), str(path)) for path in hdf5_files(args.episodes)]
-        if args.lerobot_root is not None:
-            indices = args.episode_indices
+        jobs = [Job(build_aloha_episode, (path, convert), str(path)) for path in hdf5_files(cfg.episodes)]
+        if cfg.lerobot_root is not None:
+            indices = cfg.episode_indices
             if indices is None:
-                indices = range(lerobot_episode_count(args.lerobot_root, args.lerobot_repo_id))
+                indices = range(lerobot_episode_count(cfg.lerobot_root, cfg.lerobot_repo_id))
             jobs += [
                 Job(
                     build_lerobot_episode,
-                    (args.lerobot_root, i, config, args.lerobot_repo_id),
-                    f"{args.lerobot_root} episode {i}",
+                    (cfg.lerobot_root, i, convert, cfg.lerobot_repo_id),
+                    f"{cfg.lerobot_root} episode {i}",
                 )
                 for i in indices
             ]
     except (FileNotFoundError, ValueError) as exc:
         sys.exit(f"error: {exc}")
     if not jobs:
-        sys.exit("error: no input episodes (give HDF5 files/folders or --lerobot-root)")
-    return run_conversion(args, jobs, args.fps)
+        sys.exit(f"error: no episodes in {cfg.lerobot_root}")
+    return run_conversion(cfg, jobs, convert.fps, convert.image_shape)
 
 
-def cli() -> None:
-    """Console-script entry point: ``main`` returns its summary for library use, which must not become the exit code."""
-    main()
-
+cli = console_entry(main)
 
 if __name__ == "__main__":
-    main()
+    cli()

@@ -9,14 +9,23 @@ Stages (each prints the command it runs, so a user can rerun it by hand; finishe
   5. the report: retargeting, phase labels, training loss per head, staged evaluation success with 95%
      Clopper-Pearson intervals, evaluation frames.
 
-``--scale full`` runs the paper-sized protocol: 50 trials per variant, EMMA against the Mobile-ALOHA-style
+``--scale=full`` runs the paper-sized protocol: 50 trials per variant, EMMA against the Mobile-ALOHA-style
 baseline (same architecture trained on mobile robot teleoperation only, no phase modulation) and the two
-ablations (``--no-retarget``, ``use_phase_modulation=false``), compared with two-proportion z-tests.
+ablations (``--convert.retarget=false``, ``use_phase_modulation=false``), compared with two-proportion z-tests.
+
+``--scale=learn`` is the protocol that makes EMMA learn the task on a 2-core CPU in at most 3 hours
+(:mod:`lerobot_emma.learn_protocol`: fixed, disjoint seed lists): simulated-person recordings and static robot
+demonstrations recorded by the fast sim recorder, only the successful ones converted, merged and resized to the CPU
+preset's 64 px; ``lerobot-train --policy.preset=cpu`` keeping several checkpoints; each checkpoint evaluated on the
+validation seeds, the best (by validation only) once on the 50 test seeds; the same for a control trained on static +
+mobile robot demonstrations (no human data). Its results go to ``--results_dir`` (``docs/results``:
+``handover_wine_learn.md`` / ``.json`` / figures and the chosen checkpoint, :mod:`lerobot_emma.learn_report`).
+An interrupted run resumes: finished stages are reused and ``lerobot-train`` resumes from its last checkpoint.
+Example::
+
+    lerobot-emma-demo --out=outputs/demo --scale=tiny --clean=true
 """
 
-from __future__ import annotations
-
-import argparse
 import json
 import os
 import shlex
@@ -24,18 +33,29 @@ import shutil
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from lerobot.common.train_utils import get_step_checkpoint_dir
+from lerobot.configs import parser
+from lerobot.configs.train import TRAIN_CONFIG_NAME
+from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK, PRETRAINED_MODEL_DIR
 
 from lerobot_emma import schema
 from lerobot_emma.aria import AriaRecording, read_closed_loop_trajectory, read_wrist_and_palm_poses
 from lerobot_emma.aria.align import palms_in_world
+from lerobot_emma.datasets.ego import ego_camera_poses
 from lerobot_emma.geometry import ground_project
+from lerobot_emma.learn_protocol import TEST_SEEDS, CheckpointScore, SeedPlan, choose_checkpoint, successful_episodes
+from lerobot_emma.learn_report import LearnRun, VariantResult, ego_pair, write_learn_results
 from lerobot_emma.phase import identify_phases_with_diagnostics, mean_over_frames, plot_phases
+from lerobot_emma.policies.emma.configuration_emma import PRESETS
+from lerobot_emma.recording.sim_recorder import OUTCOMES_FILE, read_outcomes
 from lerobot_emma.report import (
+    checkpoint_train_seconds,
     comparison_rows,
+    episode_outcomes,
     load_json,
     parse_train_log,
     plot_losses,
@@ -45,7 +65,7 @@ from lerobot_emma.report import (
     video_frames,
 )
 from lerobot_emma.retarget import plot_retargeting, retarget_navigation
-from lerobot_emma.scripts import retarget_cli
+from lerobot_emma.scripts import console_entry
 
 REAL_SAMPLE = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "aria_mps_sample"
 TASK = "handover_wine"
@@ -68,6 +88,9 @@ class Scale:
     eval_episode_length: int
     policy_args: tuple[str, ...]
     variants: tuple[str, ...]
+    checkpoints: int = 1  # checkpoints saved per training run (learn: each one evaluated on the validation seeds)
+    validation_episodes: int = 0  # learn: validation seeds per checkpoint
+    workers: int = 1  # processes of the sim recorder, the converters and the resize tool
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
@@ -77,7 +100,13 @@ SCALES = {
     "full": Scale(
         50, 50, 50, 20.0, 40.0, 30_000, 32, 50, 3600, (), ("emma", "mobile_aloha", "no_retarget", "no_phase")
     ),
+    # eval_episodes: the test seeds; "control": trained on static + mobile robot data, no human data.
+    "learn": Scale(
+        40, 50, 50, 20.0, 40.0, 12_000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control"), 6, 10, 2
+    ),
 }
+LEARN = "learn"
+RESULT_NAME = f"{TASK}_learn"  # docs/results/<RESULT_NAME>.md / .json / <RESULT_NAME>/
 
 
 class Pipeline:
@@ -85,6 +114,7 @@ class Pipeline:
 
     def __init__(self, out: Path, scale_name: str, scale: Scale, device: str):
         self.out, self.scale, self.device = out, scale, device
+        self.workers = scale.workers
         self.work = out / f"work_{scale_name}"
         self.work.mkdir(parents=True, exist_ok=True)
         self.step = 0
@@ -92,7 +122,7 @@ class Pipeline:
         self.timings: dict[str, float] = load_json(self._timings_file) if self._timings_file.exists() else {}
 
     def run(self, title: str, cmd: list[str], done: Path, log: Path | None = None) -> None:
-        """Echo and run one command (output streamed, and teed to ``log``) unless ``done`` exists."""
+        """Echo and run one command (output streamed, and written to ``log`` as it comes) unless ``done`` exists."""
         self.step += 1
         printable = shlex.join(cmd).replace(str(BIN) + "/", "")
         if done.exists():
@@ -101,13 +131,15 @@ class Pipeline:
         print(f"[{self.step}] {title}\n$ {printable}", flush=True)
         start = time.perf_counter()
         env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-        with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env) as proc:
-            lines = []
+        if log is not None:
+            log.parent.mkdir(parents=True, exist_ok=True)
+        with (
+            open(log if log is not None else os.devnull, "w") as log_file,
+            subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env) as proc,
+        ):
             for line in proc.stdout:
                 sys.stdout.write(line)
-                lines.append(line)
-        if log is not None:
-            log.write_text("".join(lines))
+                log_file.write(line)
         if proc.returncode != 0:
             raise SystemExit(f"demo: stage '{title}' failed (exit {proc.returncode}); rerun it with:\n  {printable}")
         if not done.exists():
@@ -117,14 +149,11 @@ class Pipeline:
         print(f"    done in {self.timings[title]:.0f} s", flush=True)
 
     # -- stage 1: demonstrations -------------------------------------------------------------------------
-    def record_human(self) -> Path:
+    def record_human(self, seed: int = 0) -> Path:
         folder = self.work / "raw_human"
-        cmd = [str(BIN / "lerobot-emma-record-human"), "--task", TASK, "--episodes", str(self.scale.human_episodes)]
-        self.run(
-            "record simulated-person Aria recordings",
-            [*cmd, "--seed", "0", "--out", str(folder)],
-            folder / "episodes.json",
-        )
+        cmd = [str(BIN / "lerobot-emma-record-human"), f"--task={TASK}", f"--episodes={self.scale.human_episodes}"]
+        cmd += [f"--seed={seed}", f"--out={folder}"]
+        self.run("record simulated-person Aria recordings", cmd, folder / "episodes.json")
         return folder
 
     def record_robot(self, mode: str, episodes: int, episode_s: float, *, seed: int) -> Path:
@@ -152,23 +181,61 @@ class Pipeline:
         self.run(f"record {mode} robot episodes with lerobot-record", cmd, root / "meta" / "info.json")
         return root
 
+    def record_sim(self, mode: str, episodes: int, episode_s: float, *, seed: int) -> Path:
+        """``emma_expert`` episodes on seeds ``seed..``, as fast as the simulation runs (the sim recorder)."""
+        root = self.work / f"raw_robot_{mode}"
+        cmd = [
+            sys.executable,
+            "-m",
+            "lerobot_emma.scripts.record_sim",
+            "--robot.type=emma_sim",
+            f"--robot.task={TASK}",
+            f"--robot.static={str(mode == 'static').lower()}",
+            f"--robot.seed={seed}",
+            "--teleop.type=emma_expert",
+            f"--teleop.mode={mode}",
+            f"--dataset.repo_id=local/emma_sim_{mode}",
+            f"--dataset.root={root}",
+            f"--dataset.num_episodes={episodes}",
+            f"--dataset.single_task={TASK_TEXT}",
+            f"--dataset.episode_time_s={episode_s}",
+            "--dataset.reset_time_s=0",
+            "--dataset.push_to_hub=false",
+            "--dataset.no_stamp=true",
+            "--dataset.streaming_encoding=true",
+            f"--num_workers={self.workers}",
+        ]
+        self.run(f"record {mode} robot episodes with the sim recorder", cmd, root / OUTCOMES_FILE)
+        return root
+
     # -- stage 2: conversion -----------------------------------------------------------------------------
     def convert_human(self, raw: Path, retarget: bool = True) -> Path:
         name = "human" if retarget else "human_no_retarget"
         out = self.work / name
-        episodes = sorted(str(p) for p in raw.glob("episode_*") if p.is_dir())
-        cmd = [str(BIN / "lerobot-emma-convert-human"), *episodes, "-o", str(out), "--repo-id", f"local/emma_{name}"]
-        cmd += ["--task", TASK_TEXT, "--preview", str(self.out / f"{name}_preview.png")]
-        cmd += [] if retarget else ["--no-retarget"]
-        self.run(f"convert human recordings{'' if retarget else ' (--no-retarget)'}", cmd, out / "meta" / "info.json")
+        cmd = [str(BIN / "lerobot-emma-convert-human"), f"--recordings={raw / 'episode_*'}", f"--output={out}"]
+        cmd += [
+            f"--repo_id=local/emma_{name}",
+            f"--convert.task={TASK_TEXT}",
+            f"--preview={self.out / name}_preview.png",
+            f"--num_workers={self.workers}",
+        ]
+        cmd += [] if retarget else ["--convert.retarget=false"]
+        title = f"convert human recordings{'' if retarget else ' (--convert.retarget=false)'}"
+        self.run(title, cmd, out / "meta" / "info.json")
         return out
 
-    def convert_robot(self, raw: Path) -> Path:
+    def convert_robot(self, raw: Path, episode_indices: list[int] | None = None) -> Path:
+        """Convert the recorded episodes of ``raw`` (only ``episode_indices``, when given)."""
         out = self.work / raw.name.removeprefix("raw_")
-        cmd = [str(BIN / "lerobot-emma-convert-robot"), "--lerobot-root", str(raw)]
-        cmd += ["--lerobot-repo-id", f"local/emma_sim_{raw.name.removeprefix('raw_robot_')}"]
-        cmd += ["-o", str(out), "--repo-id", f"local/emma_{out.name}", "--task", TASK_TEXT]
-        self.run(f"convert {raw.name.removeprefix('raw_')} episodes", cmd, out / "meta" / "info.json")
+        cmd = [str(BIN / "lerobot-emma-convert-robot"), f"--lerobot_root={raw}"]
+        cmd += [f"--lerobot_repo_id=local/emma_sim_{raw.name.removeprefix('raw_robot_')}"]
+        cmd += [f"--output={out}", f"--repo_id=local/emma_{out.name}", f"--convert.task={TASK_TEXT}"]
+        cmd += [f"--num_workers={self.workers}"]
+        title = f"convert {raw.name.removeprefix('raw_')} episodes"
+        if episode_indices is not None:
+            cmd.append(f"--episode_indices=[{','.join(map(str, episode_indices))}]")
+            title += f" ({len(episode_indices)} successful)"
+        self.run(title, cmd, out / "meta" / "info.json")
         return out
 
     def merge(self, name: str, parts: list[Path]) -> Path:
@@ -187,32 +254,83 @@ class Pipeline:
         )
         return out
 
+    def resize(self, dataset: Path, height: int) -> Path:
+        """``dataset`` with its cameras at ``height`` px, stored as images (``lerobot-emma-resize-dataset``)."""
+        out = self.work / f"{dataset.name}_{height}"
+        cmd = [sys.executable, "-m", "lerobot_emma.scripts.resize_dataset", f"--root={dataset}"]
+        cmd += [f"--repo_id=local/emma_{dataset.name}", f"--output={out}", f"--output_repo_id=local/emma_{out.name}"]
+        cmd += [f"--height={height}", f"--num_workers={self.workers}"]
+        self.run(f"resize {dataset.name} to {height} px", cmd, out / "meta" / "info.json")
+        return out
+
     # -- stages 3-4: training and evaluation -------------------------------------------------------------
-    def train(self, name: str, dataset: Path, extra: tuple[str, ...] = ()) -> Path:
-        out = self.work / f"train_{name}"
+    def train_flags(self) -> tuple[str, ...]:
+        """The lerobot-train flags every training run of this scale shares (policy, steps, batch, checkpoints)."""
         s = self.scale
+        return (
+            *s.policy_args,
+            f"--steps={s.steps}",
+            f"--batch_size={s.batch_size}",
+            f"--save_freq={s.steps // s.checkpoints}",
+            "--num_workers=0",
+        )
+
+    def train(self, name: str, dataset: Path, extra: tuple[str, ...] = ()) -> Path:
+        """Train (or resume from the last checkpoint of an interrupted run); returns the final checkpoint."""
+        out = self.work / f"train_{name}"
+        final = get_step_checkpoint_dir(out, self.scale.steps, self.scale.steps) / PRETRAINED_MODEL_DIR
+        last = out / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK / PRETRAINED_MODEL_DIR / TRAIN_CONFIG_NAME
+        logs = self.train_log_paths(name)
+        title = f"train {name} with lerobot-train"
+        if not final.exists() and last.exists():
+            cmd = [str(BIN / "lerobot-train"), f"--config_path={last}", "--resume=true"]
+            log = self.work / f"train_{name}.resume{len(logs)}.log"
+            self.run(f"{title} (resumed from {last.parents[1].resolve().name})", cmd, final, log=log)
+            return final
+        if not final.exists():  # a fresh run: nothing usable from an earlier attempt
+            shutil.rmtree(out, ignore_errors=True)
+            for path in logs:
+                path.unlink()
         cmd = [
             str(BIN / "lerobot-train"),
             "--policy.type=emma",
             f"--policy.device={self.device}",
             "--policy.push_to_hub=false",
-            *s.policy_args,
+            *self.train_flags(),
             *extra,
             f"--dataset.repo_id=local/emma_{dataset.name}",
             f"--dataset.root={dataset}",
             f"--output_dir={out}",
-            f"--steps={s.steps}",
-            f"--batch_size={s.batch_size}",
-            f"--save_freq={s.steps}",
-            f"--log_freq={max(1, s.steps // 30)}",
-            "--num_workers=0",
+            f"--log_freq={max(1, self.scale.steps // 30)}",
             "--wandb.enable=false",
         ]
-        checkpoint = out / "checkpoints" / "last" / "pretrained_model"
-        self.run(f"train {name} with lerobot-train", cmd, checkpoint, log=self.work / f"train_{name}.log")
-        return checkpoint
+        self.run(title, cmd, final, log=self.work / f"train_{name}.log")
+        return final
 
-    def evaluate(self, name: str, checkpoint: Path, extra: tuple[str, ...] = ()) -> Path:
+    def train_log_paths(self, name: str) -> list[Path]:
+        """lerobot-train's logs of ``name``: the first run, then each resumed run in order."""
+        first = self.work / f"train_{name}.log"
+        resumed = sorted(
+            self.work.glob(f"train_{name}.resume*.log"), key=lambda p: int(p.suffixes[0][len(".resume") :])
+        )
+        return [first, *resumed] if first.exists() else resumed
+
+    def checkpoints(self, name: str) -> dict[int, Path]:
+        """Step -> ``pretrained_model`` of every checkpoint the training run of ``name`` saved."""
+        folder = self.work / f"train_{name}" / CHECKPOINTS_DIR
+        return {int(p.name): p / PRETRAINED_MODEL_DIR for p in sorted(folder.iterdir()) if p.name.isdigit()}
+
+    def evaluate(
+        self,
+        name: str,
+        checkpoint: Path,
+        extra: tuple[str, ...] = (),
+        *,
+        seed: int | None = None,
+        episodes: int | None = None,
+        title: str | None = None,
+    ) -> Path:
+        """``lerobot-eval`` of ``checkpoint`` into ``eval_<name>`` (its output also in ``eval_<name>.log``)."""
         out = self.work / f"eval_{name}"
         s = self.scale
         cmd = [
@@ -223,12 +341,32 @@ class Pipeline:
             "--env.type=emma",
             f"--env.task={TASK}",
             f"--env.episode_length={s.eval_episode_length}",
-            f"--eval.n_episodes={s.eval_episodes}",
+            f"--eval.n_episodes={episodes or s.eval_episodes}",
             "--eval.batch_size=1",
             f"--output_dir={out}",
         ]
-        self.run(f"evaluate {name} with lerobot-eval", cmd, out / "eval_info.json")
+        cmd += [] if seed is None else [f"--seed={seed}"]
+        self.run(
+            title or f"evaluate {name} with lerobot-eval", cmd, out / "eval_info.json", log=out.with_suffix(".log")
+        )
         return out
+
+    def outcomes(self, evaluation: Path, first_seed: int) -> list[dict]:
+        """How each episode of an evaluation ended (:func:`lerobot_emma.report.episode_outcomes`)."""
+        info = load_json(evaluation / "eval_info.json")
+        return episode_outcomes(info, evaluation.with_suffix(".log").read_text(), first_seed, stage_names())
+
+    # -- the real Aria sample ----------------------------------------------------------------------------
+    def retarget_real_sample(self) -> dict | None:
+        """Retargeting of the real Aria MPS sample (``../shared``) into ``<out>/real_sample``, when it is present."""
+        if not REAL_SAMPLE.is_dir():
+            return None
+        recording = AriaRecording.from_folder(REAL_SAMPLE, require_rgb=False)
+        folder = self.out / "real_sample"
+        cmd = [str(BIN / "lerobot-emma-retarget"), f"--trajectory={recording.closed_loop_trajectory}"]
+        cmd += [f"--calibration={recording.calibration}", f"--out={folder}"]
+        self.run("retarget the real Aria MPS sample", cmd, folder / "retarget_summary.json")
+        return load_json(folder / "retarget_summary.json")
 
 
 # -- figures from the human data -------------------------------------------------------------------------
@@ -237,7 +375,7 @@ def human_figures(recording_dir: Path, out: Path) -> dict:
     recording = AriaRecording.from_folder(recording_dir, require_rgb=False)
     trajectory = read_closed_loop_trajectory(recording.closed_loop_trajectory)
     fps = float(schema.FPS)
-    times, T_world_camera = retarget_cli.ego_camera_poses(trajectory, recording.calibration, fps)
+    times, T_world_camera = ego_camera_poses(trajectory, recording.calibration, fps)
     ground = ground_project(T_world_camera)
     result = retarget_navigation(ground, 1.0 / fps)
     plot_retargeting(ground, result, 1.0 / fps, out / "retarget.png")
@@ -262,17 +400,6 @@ def stage_names() -> tuple[str, ...]:
     from lerobot_emma.envs.tasks import make_task
 
     return make_task(TASK).stages
-
-
-def real_sample_figures(out: Path) -> dict | None:
-    """Retargeting of the real Aria MPS sample (``../shared``), when it is present."""
-    if not REAL_SAMPLE.is_dir():
-        return None
-    recording = AriaRecording.from_folder(REAL_SAMPLE, require_rgb=False)
-    folder = out / "real_sample"
-    args = [str(recording.closed_loop_trajectory), "--calibration", str(recording.calibration), "--out", str(folder)]
-    print(f"$ lerobot-emma-retarget {shlex.join(args)}", flush=True)
-    return retarget_cli.main(args)
 
 
 def write_report(
@@ -378,54 +505,224 @@ def run_pipeline(out: Path, scale_name: str, scale: Scale, device: str) -> Path:
         baseline = pipe.train("mobile_aloha", pipe.convert_robot(raw_mobile), ("--policy.use_phase_modulation=false",))
         evals["mobile_aloha"] = pipe.evaluate("mobile_aloha", baseline)
 
+    real = pipe.retarget_real_sample()
     print(f"[{pipe.step + 1}] report", flush=True)
     episode = sorted(p for p in raw_human.glob("episode_*") if p.is_dir())[0]
     human_summary = human_figures(episode, out)
     loss_png = plot_losses(parse_train_log((pipe.work / "train_emma.log").read_text()), out / "loss.png")
     videos = sorted((evals["emma"] / "videos").rglob("*.mp4"))
     frames = video_frames(videos[0], out / "eval_frames.png") if videos else None
-    real = real_sample_figures(out)
     report = write_report(out, scale_name, human_summary, real, loss_png, evals, frames, pipe.timings)
     (out / "summary.json").write_text(json.dumps({"human": human_summary, "timings_s": pipe.timings}, indent=2))
     return report
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="lerobot-emma-demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
-    parser.add_argument("--scale", choices=sorted(SCALES), default="default")
-    parser.add_argument("--trials", type=int, default=None, help="override evaluation episodes per variant")
-    parser.add_argument("--steps", type=int, default=None, help="override training steps")
-    parser.add_argument("--episodes", type=int, default=None, help="override every demonstration count")
-    parser.add_argument("--eval-episode-length", type=int, default=None, help="override control steps per trial")
-    parser.add_argument("--episode-seconds", type=float, default=None, help="override robot recording length")
-    parser.add_argument("--device", default=None, help="torch device (default: cuda if available, else cpu)")
-    parser.add_argument("--clean", action="store_true", help="delete --out first instead of reusing finished stages")
-    args = parser.parse_args(argv)
-    scale = SCALES[args.scale]
-    if args.trials is not None:
-        scale = replace(scale, eval_episodes=args.trials)
-    if args.steps is not None:
-        scale = replace(scale, steps=args.steps)
-    if args.episodes is not None:
-        n = args.episodes
-        scale = replace(scale, human_episodes=n, robot_episodes=n, mobile_episodes=n if scale.mobile_episodes else 0)
-    if args.episode_seconds is not None:
-        scale = replace(scale, robot_episode_s=args.episode_seconds, mobile_episode_s=args.episode_seconds)
-    if args.eval_episode_length is not None:
-        scale = replace(scale, eval_episode_length=args.eval_episode_length)
-    if min(scale.eval_episodes, scale.steps, scale.human_episodes, scale.robot_episodes, scale.eval_episode_length) < 1:
-        parser.error("--trials, --steps, --episodes and --eval-episode-length must be >= 1")
-    if args.device is None:
+def learn_seeds(scale: Scale) -> SeedPlan:
+    """The learn protocol's seed lists for ``scale``'s counts (disjoint, or an error)."""
+    return SeedPlan.for_counts(
+        scale.human_episodes,
+        scale.robot_episodes,
+        scale.mobile_episodes,
+        scale.validation_episodes,
+        scale.eval_episodes,
+    )
+
+
+def learn_variant(pipe: Pipeline, name: str, dataset: Path, training_data: str, seeds: SeedPlan) -> VariantResult:
+    """Train ``name`` on ``dataset``, validate every checkpoint, test the chosen one once."""
+    pipe.train(name, dataset)
+    checkpoints = pipe.checkpoints(name)
+    expected = pipe.scale.checkpoints
+    if len(checkpoints) != expected:
+        raise SystemExit(
+            f"demo: {pipe.work / f'train_{name}'} holds {len(checkpoints)} checkpoints, expected {expected}"
+        )
+    val, test = seeds.validation, seeds.test
+    validation, scores = {}, []
+    for step, checkpoint in checkpoints.items():
+        folder = pipe.evaluate(
+            f"{name}_val/{checkpoint.parent.name}",
+            checkpoint,
+            seed=val.start,
+            episodes=len(val),
+            title=f"validate {name} step {step} with lerobot-eval (seeds {val.start}..{val[-1]})",
+        )
+        validation[step] = pipe.outcomes(folder, val.start)
+        reached = [o["stages_reached"] for o in validation[step]]
+        successes = sum(o["result"] == "success" for o in validation[step])
+        scores.append(CheckpointScore(step, successes, len(reached), float(np.mean(reached))))
+    chosen = choose_checkpoint(scores)
+    checkpoint = checkpoints[chosen.step]
+    folder = pipe.evaluate(
+        f"{name}_test/{checkpoint.parent.name}",
+        checkpoint,
+        seed=test.start,
+        episodes=len(test),
+        title=f"test {name} step {chosen.step} with lerobot-eval (seeds {test.start}..{test[-1]})",
+    )
+    videos = sorted((folder / "videos").rglob("*.mp4"))
+    logs = [path.read_text() for path in pipe.train_log_paths(name)]
+    return VariantResult(
+        name=name,
+        training_data=training_data,
+        train_flags=pipe.train_flags(),
+        train_logs=logs,
+        train_seconds=checkpoint_train_seconds(logs),
+        validation=validation,
+        chosen=chosen,
+        checkpoint=checkpoint,
+        test=pipe.outcomes(folder, test.start),
+        test_video=videos[0] if videos else None,
+    )
+
+
+def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: str) -> Path:
+    """The learn protocol (:mod:`lerobot_emma.learn_protocol`) end to end; returns the result note's path."""
+    seeds = learn_seeds(scale)
+    pipe = Pipeline(out, LEARN, scale, device)
+    raw_human = pipe.record_human(seed=seeds.human.start)
+    durations = {"static": scale.robot_episode_s, "mobile": scale.mobile_episode_s}
+    demonstrations = {"human": {"recorded": len(seeds.human), "kept": len(seeds.human), "not_kept": {}}}
+    robot = {}
+    for mode, first in (("static", seeds.static), ("mobile", seeds.mobile)):
+        raw = pipe.record_sim(mode, len(first), durations[mode], seed=first.start)
+        outcomes = read_outcomes(raw)
+        kept = successful_episodes(outcomes)
+        if not kept:
+            raise SystemExit(f"demo: the expert completed none of the {len(outcomes)} {mode} episodes in {raw}")
+        demonstrations[mode] = {
+            "recorded": len(outcomes),
+            "kept": len(kept),
+            "not_kept": {o["seed"]: o["failure"] for o in outcomes if not o["success"]},
+        }
+        robot[mode] = pipe.convert_robot(raw, kept)
+    human = pipe.convert_human(raw_human)
+    height = int(PRESETS["cpu"]["image_size"])
+    cotrain = pipe.resize(pipe.merge("cotrain", [human, robot["static"]]), height)
+    control = pipe.resize(pipe.merge("control", [robot["static"], robot["mobile"]]), height)
+    n = {k: d["kept"] for k, d in demonstrations.items()}
+    variants = [
+        learn_variant(pipe, "emma", cotrain, f"{n['human']} human + {n['static']} static robot demos", seeds),
+        learn_variant(pipe, "control", control, f"{n['static']} static + {n['mobile']} mobile robot demos", seeds),
+    ]
+    print(f"[{pipe.step + 1}] result files into {results_dir}", flush=True)
+    (results_dir / RESULT_NAME).mkdir(parents=True, exist_ok=True)
+    ego = ego_pair(
+        human, f"local/emma_{human.name}", TASK, seeds.test.start, results_dir / RESULT_NAME / "ego_pair.png"
+    )
+    run = LearnRun(
+        command=command,
+        device=device,
+        task=TASK,
+        stage_names=stage_names(),
+        eval_episode_length=scale.eval_episode_length,
+        fps=schema.FPS,
+        scale=asdict(scale),
+        seeds=seeds,
+        demonstrations=demonstrations,
+        variants=variants,
+        timings=pipe.timings,
+        ego=ego,
+    )
+    return write_learn_results(run, results_dir, RESULT_NAME)
+
+
+@dataclass
+class DemoConfig:
+    """The EMMA pipeline end to end in simulation: which scale, where, and per-scale overrides."""
+
+    # Output folder: the report, its figures and work_<scale>/ with every stage's output.
+    out: Path = Path("outputs/demo")
+    # How much data, training and evaluation: tiny, default, full (the paper-sized protocol) or learn (EMMA learns
+    # the task on a 2-core CPU in <= 3 h; results into --results_dir).
+    scale: str = "default"
+    # Override the evaluation episodes per variant (learn: the test seeds, from 9000).
+    trials: int | None = None
+    # Override the training steps.
+    steps: int | None = None
+    # Override every demonstration count (human, static and mobile robot episodes).
+    episodes: int | None = None
+    # Override the static robot episodes (after --episodes).
+    static_episodes: int | None = None
+    # Override the control steps per evaluation trial.
+    eval_episode_length: int | None = None
+    # Override the robot recording length (seconds; static and mobile).
+    episode_seconds: float | None = None
+    # Override the mobile robot recording length (seconds; after --episode_seconds).
+    mobile_episode_seconds: float | None = None
+    # learn: override the validation seeds per checkpoint (from 5000, at most 10).
+    validation_trials: int | None = None
+    # learn: override the checkpoints saved per training run (each evaluated on the validation seeds).
+    checkpoints: int | None = None
+    # learn: where the result files go (<task>_learn.md, .json and <task>_learn/ with figures and the checkpoint).
+    results_dir: Path = Path("docs/results")
+    # Torch device (default: cuda if available, else cpu).
+    device: str | None = None
+    # Delete --out first instead of reusing finished stages.
+    clean: bool = False
+
+    def __post_init__(self) -> None:
+        self.out, self.results_dir = Path(self.out), Path(self.results_dir)
+        if self.scale not in SCALES:
+            raise ValueError(f"--scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
+        s = self.resolved_scale()
+        if min(s.eval_episodes, s.steps, s.human_episodes, s.robot_episodes, s.eval_episode_length) < 1:
+            raise ValueError("--trials, --steps, --episodes and --eval_episode_length must be >= 1")
+        if self.scale == LEARN:
+            if min(s.checkpoints, s.validation_episodes, s.mobile_episodes) < 1 or s.steps % s.checkpoints:
+                raise ValueError(
+                    "--checkpoints, --validation_trials, --episodes >= 1; --steps a multiple of --checkpoints"
+                )
+            learn_seeds(s)  # disjoint seed lists, or a clear error
+
+    def resolved_scale(self) -> Scale:
+        """``SCALES[scale]`` with the overrides applied."""
+        scale = SCALES[self.scale]
+        if self.trials is not None:
+            scale = replace(scale, eval_episodes=self.trials)
+        if self.steps is not None:
+            scale = replace(scale, steps=self.steps)
+        if self.episodes is not None:
+            n = self.episodes
+            scale = replace(
+                scale, human_episodes=n, robot_episodes=n, mobile_episodes=n if scale.mobile_episodes else 0
+            )
+        if self.static_episodes is not None:
+            scale = replace(scale, robot_episodes=self.static_episodes)
+        if self.episode_seconds is not None:
+            scale = replace(scale, robot_episode_s=self.episode_seconds, mobile_episode_s=self.episode_seconds)
+        if self.mobile_episode_seconds is not None:
+            scale = replace(scale, mobile_episode_s=self.mobile_episode_seconds)
+        if self.eval_episode_length is not None:
+            scale = replace(scale, eval_episode_length=self.eval_episode_length)
+        if self.validation_trials is not None:
+            scale = replace(scale, validation_episodes=self.validation_trials)
+        if self.checkpoints is not None:
+            scale = replace(scale, checkpoints=self.checkpoints)
+        return scale
+
+
+@parser.wrap()
+def main(cfg: DemoConfig) -> Path:
+    """Run the demo; returns the report's path (learn: the result note's)."""
+    device = cfg.device
+    if device is None:
         import torch
 
-        args.device = "cuda" if torch.cuda.is_available() else "cpu"
-    if args.clean and args.out.exists():
-        shutil.rmtree(args.out)
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    if cfg.clean and cfg.out.exists():
+        shutil.rmtree(cfg.out)
     start = time.perf_counter()
-    report = run_pipeline(args.out, args.scale, scale, args.device)
+    if cfg.scale == LEARN:
+        command = shlex.join(["lerobot-emma-demo", *sys.argv[1:]])
+        report = run_learn(cfg.out, cfg.resolved_scale(), device, cfg.results_dir, command)
+    else:
+        report = run_pipeline(cfg.out, cfg.scale, cfg.resolved_scale(), device)
     print(f"demo finished in {time.perf_counter() - start:.0f} s: open {report.resolve()}")
+    return report
 
+
+cli = console_entry(main)
 
 if __name__ == "__main__":
-    main()
+    cli()

@@ -1,91 +1,71 @@
 """``lerobot-emma-record-human``: record simulated-person demonstrations as real-format Aria recordings.
 
-Each episode ``i`` is simulated with seed ``--seed + i`` and written to ``<out>/episode_<i:06d>/`` (one Aria
+Each episode ``i`` is simulated with seed ``--seed`` + i and written to ``<out>/episode_<i:06d>/`` (one Aria
 recording folder: ``mps/slam/*.csv``, ``mps/hand_tracking/wrist_and_palm_poses.csv``, ``rgb.mp4``,
 ``rgb_timestamps.csv``, ``calibration.json`` and the ``ground_truth.json`` sidecar), then
 ``<out>/episodes.json`` lists them. The folders go through ``lerobot-emma-convert-human`` like real ones.
 
 Example::
 
-    python -m lerobot_emma.scripts.record_human --task handover_wine --episodes 4 --seed 0 --out outputs/human
+    lerobot-emma-record-human --task=handover_wine --episodes=4 --seed=0 --out=outputs/human --sim.camera_model=fisheye
 """
 
-from __future__ import annotations
-
-import argparse
 import json
 import sys
-from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from lerobot.configs import parser
 from tqdm import tqdm
 
-from lerobot_emma.envs.human_demo import HUMAN_TASKS, HumanDemoConfig, record_episode
+from lerobot_emma.human_sim import HUMAN_TASKS, HumanDemoConfig, record_episode
+from lerobot_emma.scripts import console_entry
 
 INDEX = "episodes.json"
 
 
-def _int_at_least(minimum: int) -> Callable[[str], int]:
-    """An argparse ``type`` accepting integers >= ``minimum``."""
+@dataclass(kw_only=True)
+class RecordHumanConfig:
+    """Simulated-person demonstrations -> Aria recording folders."""
 
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from exc
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
-        return value
+    # Output folder (one sub-folder per episode).
+    out: Path
+    # Simulated-person task, one of HUMAN_TASKS.
+    task: str = "handover_wine"
+    # Number of recordings.
+    episodes: int = 1
+    # Seed of the first episode (episode i: seed + i).
+    seed: int = 0
+    # Replace existing episode folders.
+    overwrite: bool = False
+    # The simulated person and its recording: --sim.fps, --sim.image_size, --sim.camera_model=fisheye (Aria-like,
+    # stored rotated; the converter rectifies it), --sim.fov_deg, --sim.render=false (MPS files only), ...
+    sim: HumanDemoConfig = field(default_factory=HumanDemoConfig)
 
-    return parse
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The CLI's argument parser."""
-    parser = argparse.ArgumentParser(prog="lerobot-emma-record-human", description=__doc__.splitlines()[0])
-    parser.add_argument("--task", default="handover_wine", choices=HUMAN_TASKS)
-    parser.add_argument("--episodes", type=_int_at_least(1), default=1, help="number of recordings")
-    parser.add_argument(
-        "--seed", type=_int_at_least(0), default=0, help="seed of the first episode (episode i: seed + i)"
-    )
-    parser.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per episode)")
-    parser.add_argument("--fps", type=float, default=30.0, help="RGB frame rate")
-    parser.add_argument("--image-size", type=int, default=224, help="square RGB frames, pixels")
-    parser.add_argument(
-        "--camera",
-        choices=("pinhole", "fisheye"),
-        default="pinhole",
-        help="RGB camera: upright pinhole (default) or Aria-like fisheye stored rotated (the converter rectifies it)",
-    )
-    parser.add_argument("--fov", type=float, default=None, help="field of view, degrees (90 pinhole / 110 fisheye)")
-    parser.add_argument("--no-render", action="store_true", help="write the MPS files only (no rgb.mp4)")
-    parser.add_argument("--overwrite", action="store_true", help="replace existing episode folders")
-    return parser
+    def __post_init__(self) -> None:
+        self.out = Path(self.out)
+        if self.task not in HUMAN_TASKS:
+            raise ValueError(f"--task must be one of {', '.join(HUMAN_TASKS)}, got {self.task!r}")
+        if self.episodes < 1:
+            raise ValueError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.seed < 0:
+            raise ValueError(f"--seed must be >= 0, got {self.seed}")
+        if self.out.exists() and not self.out.is_dir():
+            raise ValueError(f"--out {self.out} exists and is not a folder")
 
 
-def main(argv: list[str] | None = None) -> list[dict]:
-    """Record ``--episodes`` recordings; returns one summary dict per episode."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        config = HumanDemoConfig(
-            fps=args.fps,
-            image_size=args.image_size,
-            camera_model=args.camera,
-            fov_deg=args.fov,
-            render=not args.no_render,
-        )
-    except ValueError as exc:
-        parser.error(str(exc))
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {args.out} exists and is not a folder")
-    targets = [args.out / f"episode_{i:06d}" for i in range(args.episodes)]
+@parser.wrap()
+def main(cfg: RecordHumanConfig) -> list[dict]:
+    """Record ``cfg.episodes`` recordings; returns one summary dict per episode."""
+    targets = [cfg.out / f"episode_{i:06d}" for i in range(cfg.episodes)]
     existing = [p for p in targets if p.exists()]
-    if existing and not args.overwrite:
-        parser.error(f"{existing[0]} already exists ({len(existing)} of {len(targets)} episodes); pass --overwrite")
+    if existing and not cfg.overwrite:
+        sys.exit(
+            f"error: {existing[0]} already exists ({len(existing)} of {len(targets)} episodes); pass --overwrite=true"
+        )
     summaries = []
-    for i, path in enumerate(tqdm(targets, desc=f"simulated person: {args.task}", unit="episode")):
-        info = record_episode(path, args.task, args.seed + i, config, overwrite=args.overwrite)
+    for i, path in enumerate(tqdm(targets, desc=f"simulated person: {cfg.task}", unit="episode")):
+        info = record_episode(path, cfg.task, cfg.seed + i, cfg.sim, overwrite=cfg.overwrite)
         summaries.append(
             {
                 "path": str(path.resolve()),
@@ -97,17 +77,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 "tracked_hand_frames": info.tracked_hand_frames,
             }
         )
-    index = {"task": args.task, "fps": args.fps, "episodes": summaries}
-    (args.out / INDEX).write_text(json.dumps(index, indent=2) + "\n", encoding="utf-8")
+    index = {"task": cfg.task, "fps": cfg.sim.fps, "episodes": summaries}
+    (cfg.out / INDEX).write_text(json.dumps(index, indent=2) + "\n", encoding="utf-8")
     total = sum(s["duration_s"] for s in summaries)
-    print(f"wrote {len(summaries)} recording(s), {total:.1f} s of human data, to {args.out.resolve()}", file=sys.stderr)
+    print(f"wrote {len(summaries)} recording(s), {total:.1f} s of human data, to {cfg.out.resolve()}", file=sys.stderr)
     return summaries
 
 
-def cli() -> None:
-    """Console-script entry point: ``main`` returns its summary for library use, which must not become the exit code."""
-    main()
-
+cli = console_entry(main)
 
 if __name__ == "__main__":
-    main()
+    cli()

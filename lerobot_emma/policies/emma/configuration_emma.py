@@ -24,12 +24,13 @@ The paper's "w/o phase identification" ablation is ``--policy.use_phase_modulati
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig, CosineDecayWithWarmupSchedulerConfig
 
 from lerobot_emma import schema
+from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
 
 # Observation keys the policy reads (every EMMA dataset and the env provide all of them).
 REQUIRED_INPUTS: tuple[str, ...] = (
@@ -44,19 +45,41 @@ REQUIRED_INPUTS: tuple[str, ...] = (
 )
 
 
+# ``--policy.preset=cpu``: the model and run-time settings that train at >= 100 samples/s on 2 CPU cores
+# (``make bench``'s training row) on a dataset at the training resolution (``lerobot-emma-resize-dataset``).
+PRESETS: dict[str, dict[str, object]] = {
+    "cpu": {
+        "vision_backbone": "convnet",
+        "backbone_stages": 3,
+        "image_size": 64,
+        "dim_model": 128,
+        "n_heads": 4,
+        "n_layers": 2,
+        "dim_feedforward": 512,
+        "head_hidden_dim": 128,
+        "dropout": 0.0,  # attention dropout forces PyTorch's slow attention path (a third of the update time)
+        "n_action_steps": 10,
+        "use_amp": True,  # bf16 autocast in lerobot-train and lerobot-eval (AMX-bf16 CPUs run convs 1.5-3x faster)
+    },
+}
+
+
 @PreTrainedConfig.register_subclass("emma")
 @dataclass
 class EmmaConfig(PreTrainedConfig):
     """EMMA policy configuration; defaults are the paper-scale model sized for 10 Hz CPU re-planning.
 
     Args (beyond LeRobot's ``PreTrainedConfig``):
+        preset: name in :data:`PRESETS` (``cpu``); every field still at its default takes the preset's value,
+            explicit flags that differ from the default win. Expanded at construction (saved as None).
         chunk_size: K = M, action steps predicted per call (M learnable action tokens).
         n_action_steps: steps executed from each chunk before re-planning (3 = 10 Hz at 30 fps).
         fps: control rate; converts consecutive predicted base poses into (v, omega) commands.
-        vision_backbone: torchvision ResNet name for the image stems.
+        vision_backbone: torchvision ResNet name for the image stems, or ``convnet`` (a light strided-conv
+            stem for CPU training, see ``modeling_emma.ConvNetBackbone``).
         pretrained_backbone_weights: path of a local torchvision state-dict file, or None (random init,
             GroupNorm instead of BatchNorm). Weights are never downloaded.
-        backbone_stages: ResNet stages kept (1-4); fewer gives shallower, faster image stems.
+        backbone_stages: ResNet stages (or convnet blocks) kept (1-4); fewer gives shallower, faster stems.
         image_size: images are resized to this height (width keeps the aspect ratio) before the backbone;
             None keeps the dataset resolution.
         n_image_tokens / n_proprio_tokens / n_waypoint_tokens: latent tokens emitted by each stem.
@@ -70,6 +93,8 @@ class EmmaConfig(PreTrainedConfig):
         min_std: a source whose own data varies less than this in a dimension borrows the other source's
             statistics for it (e.g. the waypoints of static robot data); else the std is 1.
     """
+
+    preset: str | None = None
 
     # Input / output structure.
     n_obs_steps: int = 1
@@ -105,8 +130,8 @@ class EmmaConfig(PreTrainedConfig):
 
     # Inference.
     use_phase_modulation: bool = True
-    max_linear_velocity: float = 1.6
-    max_angular_velocity: float = 1.5
+    max_linear_velocity: float = MAX_LINEAR_VELOCITY
+    max_angular_velocity: float = MAX_ANGULAR_VELOCITY
 
     # Loss.
     joints_loss_weight: float = 1.0
@@ -127,10 +152,12 @@ class EmmaConfig(PreTrainedConfig):
     scheduler_decay_lr: float = 1e-6
 
     def __post_init__(self):
+        if self.preset is not None:
+            self._apply_preset(self.preset)
         super().__post_init__()
-        if not self.vision_backbone.startswith("resnet"):
+        if not (self.vision_backbone.startswith("resnet") or self.vision_backbone == "convnet"):
             raise ValueError(
-                f"vision_backbone must be a torchvision ResNet (resnet18, ...), got {self.vision_backbone}"
+                f"vision_backbone must be a torchvision ResNet (resnet18, ...) or 'convnet', got {self.vision_backbone}"
             )
         if self.n_obs_steps != 1:
             raise ValueError(f"EMMA uses the current observation only: n_obs_steps must be 1, got {self.n_obs_steps}")
@@ -142,13 +169,24 @@ class EmmaConfig(PreTrainedConfig):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not 1 <= self.backbone_stages <= 4:
-            raise ValueError(f"backbone_stages must be in 1..4 (ResNet layer1..layer4), got {self.backbone_stages}")
+            raise ValueError(
+                f"backbone_stages must be in 1..4 (ResNet layer1..4 / convnet blocks), got {self.backbone_stages}"
+            )
         if self.image_size is not None and self.image_size < 32:
             raise ValueError(f"image_size must be >= 32 pixels or None, got {self.image_size}")
         if self.max_linear_velocity <= 0 or self.max_angular_velocity <= 0:
             raise ValueError("max_linear_velocity and max_angular_velocity must be positive")
         if min(self.human_sample_weight, self.robot_sample_weight) < 0:
             raise ValueError("human_sample_weight and robot_sample_weight must be >= 0")
+
+    def _apply_preset(self, name: str) -> None:
+        if name not in PRESETS:
+            raise ValueError(f"unknown EMMA preset {name!r}; choose one of {sorted(PRESETS)}")
+        defaults = {f.name: f.default for f in fields(self) if f.default is not MISSING}
+        for key, value in PRESETS[name].items():
+            if getattr(self, key) == defaults[key]:
+                setattr(self, key, value)
+        self.preset = None
 
     def get_optimizer_preset(self) -> AdamWConfig:
         return AdamWConfig(
@@ -197,7 +235,7 @@ class EmmaConfig(PreTrainedConfig):
     @property
     def action_delta_indices(self) -> list[int]:
         # K + 1 frames: step k uses the joint target / phase of frame t+k and the pose reached after it
-        # (base pose, hands) of frame t+k+1 -- see processor_emma.build_targets.
+        # (base pose, hands) of frame t+k+1 -- see targets.build_targets.
         return list(range(self.chunk_size + 1))
 
     @property

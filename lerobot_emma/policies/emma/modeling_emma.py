@@ -17,9 +17,9 @@ Co-training loss per head, masked per sample and step: joints (L1, robot samples
 samples), navigation (L1, samples with valid base targets: human, mobile robot), phase (BCE, valid phase).
 
 Inference decodes, per sample, with its source statistics (the preprocessor provides them): P(navigation)
-from the phase head, ``phase.modulate_navigation`` on the base pose chunk and ``phase.arm_hold_mask`` on the
-joints (``use_phase_modulation``), then (v, omega) from consecutive base poses, clamped to the limits, giving
-the 16-D ``schema.ROBOT_COMMAND_NAMES`` command chunk.
+from the phase head, ``phase_control.modulate_navigation`` on the base pose chunk and
+``phase_control.arm_hold_mask`` on the joints (``use_phase_modulation``), then (v, omega) from consecutive
+base poses, clamped to the limits, giving the 16-D ``schema.ROBOT_COMMAND_NAMES`` command chunk.
 """
 
 from __future__ import annotations
@@ -39,19 +39,18 @@ from torchvision.ops.misc import FrozenBatchNorm2d
 
 from lerobot_emma import schema
 from lerobot_emma.geometry import se2_relative
-from lerobot_emma.phase import arm_hold_mask, modulate_navigation
+from lerobot_emma.images import resize_to_height
+from lerobot_emma.lerobot_compat import use_column_queries
+from lerobot_emma.phase_control import arm_hold_mask, modulate_navigation
 
 from .configuration_emma import EmmaConfig
-from .processor_emma import (
-    DECODE_MEAN,
-    DECODE_STD,
+from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, clamp_robot_command
+from .targets import (
     FLAG_BASE,
     FLAG_EE_LEFT,
     FLAG_EE_RIGHT,
     FLAG_JOINTS,
     FLAG_PHASE,
-    RAW_STATE,
-    clamp_robot_command,
     embodiment_index,
     observation_dim_masks,
 )
@@ -65,8 +64,41 @@ V_WRIST = schema.OBS_VALID_NAMES.index("wrist_images")
 
 
 # ------------------------------------------------------------------------------------------- modules
+CONVNET_CHANNELS = (32, 64, 128, 256)
+
+
+class ConvNetBackbone(nn.Module):
+    """Light CPU image stem: ``stages`` blocks of stride-2 3x3 conv + GroupNorm + GELU (random init).
+
+    The CPU preset's backbone: at 64 px and 3 stages it costs ~1/20 of ResNet-18's first two stages and
+    still gives an 8x8 feature map for the cross-attention stem. Returns ``{"feature_map": ...}`` like
+    torchvision's ``IntermediateLayerGetter``.
+    """
+
+    def __init__(self, stages: int):
+        super().__init__()
+        layers: list[nn.Module] = []
+        c_in = 3
+        for c_out in CONVNET_CHANNELS[:stages]:
+            layers += [nn.Conv2d(c_in, c_out, 3, stride=2, padding=1), nn.GroupNorm(max(1, c_out // 16), c_out)]
+            layers.append(nn.GELU())
+            c_in = c_out
+        self.body = nn.Sequential(*layers)
+
+    def forward(self, x: Tensor) -> dict[str, Tensor]:
+        return {"feature_map": self.body(x)}
+
+
 def make_backbone(name: str, weights_path: str | None, stages: int = 4) -> tuple[nn.Module, int]:
-    """A torchvision ResNet up to ``layer<stages>`` (random init + GroupNorm, or a local weights file + frozen BN)."""
+    """An image feature extractor and its output channels.
+
+    ``convnet``: :class:`ConvNetBackbone`. A torchvision ResNet name: the ResNet up to ``layer<stages>``
+    (random init + GroupNorm, or a local weights file + frozen BatchNorm).
+    """
+    if name == "convnet":
+        if weights_path is not None:
+            raise ValueError("pretrained_backbone_weights applies to ResNet backbones, not to 'convnet'")
+        return ConvNetBackbone(stages), CONVNET_CHANNELS[stages - 1]
     builder = getattr(torchvision.models, name, None)
     if builder is None:
         raise ValueError(f"torchvision has no model {name!r}")
@@ -200,10 +232,8 @@ class EmmaModel(nn.Module):
         self.phase_head = mlp_head(d, h, 1)
 
     def _images(self, x: Tensor) -> Tensor:
-        if self.config.image_size is not None and x.shape[-2] != self.config.image_size:
-            h = self.config.image_size
-            w = max(1, round(x.shape[-1] * h / x.shape[-2]))
-            x = F.interpolate(x, size=(h, w), mode="bilinear", antialias=True, align_corners=False)
+        if self.config.image_size is not None:
+            x = resize_to_height(x, self.config.image_size)
         return (x - self.image_mean) / self.image_std
 
     def forward(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
@@ -276,6 +306,9 @@ class EmmaPolicy(PreTrainedPolicy):
     def __init__(self, config: EmmaConfig, dataset_stats=None, dataset_meta=None, **kwargs):  # noqa: ANN001
         super().__init__(config)
         config.validate_features()
+        # Chunk queries read only the ``action`` column instead of whole rows (images included): see
+        # lerobot_compat.use_column_queries; values are unchanged.
+        use_column_queries()
         self.config = config
         self.model = EmmaModel(config)
         self.reset()
@@ -395,9 +428,9 @@ def decode_commands(
 ) -> np.ndarray:
     """(B, K, 16) commands from metric head outputs: joints (B, K, 14), base poses (B, K, 3), P(nav) (B, K).
 
-    With modulation, the pose chunk goes through ``phase.modulate_navigation`` and the arms hold their last
+    With modulation, the pose chunk goes through ``phase_control.modulate_navigation`` and the arms hold their last
     pose (the previous step's target, the current joints ``state`` at the first step) wherever
-    ``phase.arm_hold_mask`` is set. The base command of step k drives pose k-1 to pose k (pose -1 is the
+    ``phase_control.arm_hold_mask`` is set. The base command of step k drives pose k-1 to pose k (pose -1 is the
     current pose, the origin): v = forward displacement * fps, omega = wrapped heading change * fps.
     Limits are applied by the caller (:func:`processor_emma.clamp_robot_command`).
     """

@@ -4,12 +4,13 @@ Preprocessor (saved as ``policy_preprocessor.json`` + safetensors, so ``--policy
 
 1. ``rename_observations_processor``, ``to_batch_processor``, ``device_processor``: LeRobot's stock steps
    (their registry names are the keys ``lerobot-eval`` / ``lerobot-train`` override).
-2. ``emma_split_robot_state``: a live or recorded ``observation.state`` in the flat ``rig.ROBOT_STATE_NAMES``
-   layout (``emma`` / ``emma_sim`` robots) is split into the schema's observation keys.
+2. ``emma_split_robot_state``: a live or recorded ``observation.state`` in the flat
+   ``robot_observation.ROBOT_STATE_NAMES`` layout (``emma`` / ``emma_sim`` robots) is split into the schema's
+   observation keys.
 3. ``normalizer_processor``: LeRobot's normalizer with EMMA's all-IDENTITY mapping (a no-op kept so that
    LeRobot's fine-tuning overrides find their step); EMMA never uses pooled dataset statistics.
 4. ``emma_source_normalizer`` (:class:`EmmaSourceNormalizerStep`): expresses the world-frame action chunk in
-   the frames at t (:func:`build_targets`, the torch twin of ``schema.express_action_chunk``) and z-scores
+   the frames at t (:func:`.targets.build_targets`, the torch twin of ``schema.express_action_chunk``) and z-scores
    state, hand/gripper positions, waypoints and targets with the statistics of each sample's own source
    (``observation.embodiment``). Flags are never normalized.
 
@@ -17,17 +18,12 @@ Postprocessor: ``emma_robot_command`` (:class:`EmmaRobotCommandStep`) checks and
 ``schema.ROBOT_COMMAND_NAMES`` command the policy decodes (joint limits, |v| <= 1.6 m/s, |omega| <= 1.5
 rad/s), LeRobot's ``unnormalizer_processor`` (IDENTITY, see 3.) and ``device_processor`` (to CPU).
 
-Model chunk (``action`` after step 4, shape (B, K, len(ACTION_NAMES)), the schema's layout): step k is
-executed at t+k. It holds the joint target, base command and phase of frame t+k, and the state reached by
-it -- hand/gripper xyz in the camera frame at t and the base pose (x, y, heading) in the base frame at t of
-frame t+k+1 (so navigation step k is the pose at t+k+1, the convention of ``phase.modulate_navigation``).
-Its flags are the dataset's validity flags times "not padded" (LeRobot's ``action_is_pad``).
+The model chunk that step 4 builds is described in :mod:`.targets`.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -49,152 +45,35 @@ from lerobot.processor.converters import policy_action_to_transition, transition
 from lerobot.utils.constants import POLICY_POSTPROCESSOR_DEFAULT_NAME, POLICY_PREPROCESSOR_DEFAULT_NAME
 from torch import Tensor
 
-from lerobot_emma import schema
-from lerobot_emma.robots import rig, viperx
+from lerobot_emma import robot_observation, schema
+from lerobot_emma.embodiment import viperx
+from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
 
 from .configuration_emma import EmmaConfig
+from .stats import compute_source_stats, resolve_source_stats
+from .targets import (
+    ACTION_IS_PAD,
+    N_QUANTITIES,
+    NORMALIZED_OBS_KEYS,
+    SOURCES,
+    STATS_KEYS,
+    build_targets,
+    embodiment_index,
+)
 
 logger = logging.getLogger(__name__)
 
-SOURCES: tuple[str, ...] = tuple(e.name.lower() for e in schema.Embodiment)  # index = Embodiment value
-NORMALIZED_OBS_KEYS: tuple[str, ...] = (schema.OBS_STATE, schema.OBS_EE_POS, schema.OBS_WAYPOINTS)
-STATS_KEYS: tuple[str, ...] = (*NORMALIZED_OBS_KEYS, schema.ACTION)
-ACTION_IS_PAD = "action_is_pad"
 # Complementary batch entries the policy decodes with (per sample, the sample's source statistics).
 DECODE_MEAN = "emma.action_mean"
 DECODE_STD = "emma.action_std"
 RAW_STATE = "emma.state_raw"
-
-_S = schema.ACTION_SLICES
-_VALID0 = _S["valid"].start
-FLAG_JOINTS, FLAG_EE_LEFT, FLAG_EE_RIGHT, FLAG_BASE, FLAG_PHASE = range(_VALID0, _VALID0 + 5)
-N_QUANTITIES = _S["phase"].start  # dims before the flags: the normalized quantities
-
-
-# ------------------------------------------------------------------------------------------ geometry
-def wrap_angle_torch(angle: Tensor) -> Tensor:
-    """Torch twin of ``geometry.wrap_angle``: wrap to [-pi, pi)."""
-    wrapped = torch.remainder(angle + math.pi, 2.0 * math.pi) - math.pi
-    return torch.where(wrapped >= math.pi, wrapped - 2.0 * math.pi, wrapped)
-
-
-def quat_xyzw_to_matrix(quat: Tensor) -> Tensor:
-    """(..., 4) scalar-last quaternions (normalized here, as scipy does) to (..., 3, 3) rotations."""
-    q = quat / quat.norm(dim=-1, keepdim=True).clamp_min(1e-12)
-    x, y, z, w = q.unbind(-1)
-    return torch.stack(
-        [
-            1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-        ],
-        dim=-1,
-    ).reshape(*q.shape[:-1], 3, 3)  # fmt: skip
-
-
-def express_action_chunk_torch(action: Tensor, camera_pose: Tensor, base_pose: Tensor) -> Tensor:
-    """Batched torch twin of ``schema.express_action_chunk``, keeping the schema's action layout.
-
-    ``action`` (..., K, len(ACTION_NAMES)) world-frame rows, ``camera_pose`` (..., 7), ``base_pose`` (..., 3)
-    at t. Returns the same layout with ``ee_world`` in the camera frame at t and ``base_pose`` in the base
-    frame at t (heading wrapped); every other dim is copied. Computed in float64, returned in input dtype.
-    """
-    if action.shape[-1] != len(schema.ACTION_NAMES) or action.ndim < 2:
-        raise ValueError(
-            f"action chunk must have shape (..., K, {len(schema.ACTION_NAMES)}), got {tuple(action.shape)}"
-        )
-    dtype = action.dtype
-    a, cam, base = action.double(), camera_pose.double(), base_pose.double()
-    out = a.clone()
-    rot = quat_xyzw_to_matrix(cam[..., 3:7])  # R_world_camera (..., 3, 3)
-    ee = a[..., _S["ee_world"]].reshape(*a.shape[:-1], 2, 3) - cam[..., None, None, :3]
-    # p_camera = R^T (p_world - t): einsum over the rotation's rows.
-    ee_cam = torch.einsum("...ji,...khj->...khi", rot, ee)
-    out[..., _S["ee_world"]] = ee_cam.reshape(*a.shape[:-1], 6)
-    poses = a[..., _S["base_pose"]]
-    dx = poses[..., 0] - base[..., None, 0]
-    dy = poses[..., 1] - base[..., None, 1]
-    c, s = torch.cos(base[..., None, 2]), torch.sin(base[..., None, 2])
-    out[..., _S["base_pose"]] = torch.stack(
-        [c * dx + s * dy, -s * dx + c * dy, wrap_angle_torch(poses[..., 2] - base[..., None, 2])], dim=-1
-    )
-    return out.to(dtype)
-
-
-def build_targets(action: Tensor, camera_pose: Tensor, base_pose: Tensor, is_pad: Tensor | None = None) -> Tensor:
-    """Model chunk (B, K, D) from K + 1 world-frame action frames (B, K + 1, D) at t (see module docstring).
-
-    Step k takes joints, base command and phase from frame t+k and hands and base pose from frame t+k+1;
-    each flag becomes "valid and not padded" for the frame its group comes from (navigation also needs the
-    base pose at t to be valid).
-    """
-    if action.ndim != 3 or action.shape[-1] != len(schema.ACTION_NAMES) or action.shape[1] < 2:
-        raise ValueError(
-            f"action must be a (B, K + 1, {len(schema.ACTION_NAMES)}) chunk of world-frame rows, "
-            f"got {tuple(action.shape)}"
-        )
-    expressed = express_action_chunk_torch(action, camera_pose, base_pose)
-    keep = torch.ones(action.shape[:2], dtype=action.dtype, device=action.device)
-    if is_pad is not None:
-        if tuple(is_pad.shape) != tuple(action.shape[:2]):
-            raise ValueError(f"{ACTION_IS_PAD} has shape {tuple(is_pad.shape)}, expected {tuple(action.shape[:2])}")
-        keep = (~is_pad.bool()).to(action.dtype)
-    now, nxt = expressed[:, :-1], expressed[:, 1:]
-    keep_now, keep_next = keep[:, :-1], keep[:, 1:]
-    out = now.clone()
-    out[..., _S["ee_world"]] = nxt[..., _S["ee_world"]]
-    out[..., _S["base_pose"]] = nxt[..., _S["base_pose"]]
-    out[..., FLAG_JOINTS] = now[..., FLAG_JOINTS] * keep_now
-    out[..., FLAG_EE_LEFT] = nxt[..., FLAG_EE_LEFT] * keep_next
-    out[..., FLAG_EE_RIGHT] = nxt[..., FLAG_EE_RIGHT] * keep_next
-    out[..., FLAG_BASE] = nxt[..., FLAG_BASE] * expressed[:, :1, FLAG_BASE] * keep_next
-    out[..., FLAG_PHASE] = now[..., FLAG_PHASE] * keep_now
-    return out
-
-
-def action_dim_mask(targets: Tensor) -> Tensor:
-    """(..., N_QUANTITIES) validity of each normalized quantity of a model chunk, from its flags."""
-    flags = targets[..., _S["valid"]]
-    parts = {
-        "joints": flags[..., 0:1].expand(*flags.shape[:-1], 14),
-        "ee_world": torch.cat(
-            [flags[..., 1:2].expand(*flags.shape[:-1], 3), flags[..., 2:3].expand(*flags.shape[:-1], 3)], -1
-        ),
-        "base_pose": flags[..., 3:4].expand(*flags.shape[:-1], 3),
-        "base_command": flags[..., 3:4].expand(*flags.shape[:-1], 2),
-    }
-    return torch.cat([parts[g] for g in ("joints", "ee_world", "base_pose", "base_command")], dim=-1)
-
-
-def observation_dim_masks(valid: Tensor, n_waypoint_values: int) -> dict[str, Tensor]:
-    """Per-dim validity (..., D) of the normalized observation keys from ``observation.valid`` (..., 5)."""
-    lead = valid.shape[:-1]
-    return {
-        schema.OBS_STATE: valid[..., 0:1].expand(*lead, len(schema.JOINT_NAMES)),
-        schema.OBS_EE_POS: torch.cat([valid[..., 2:3].expand(*lead, 3), valid[..., 3:4].expand(*lead, 3)], -1),
-        schema.OBS_WAYPOINTS: valid[..., 4:5].expand(*lead, n_waypoint_values),
-    }
-
-
-def embodiment_index(embodiment: Tensor) -> Tensor:
-    """``observation.embodiment`` as (B,) long, whether LeRobot delivered it as (B,) or (B, 1)."""
-    if embodiment.ndim == 0:
-        embodiment = embodiment.reshape(1)
-    emb = embodiment.reshape(embodiment.shape[0], -1)[:, 0]
-    idx = torch.round(emb).long()
-    if not bool(((idx >= 0) & (idx < len(SOURCES))).all()) or not bool(torch.isfinite(emb).all()):
-        raise ValueError(
-            f"{schema.OBS_EMBODIMENT} must hold Embodiment values {[int(e) for e in schema.Embodiment]}, "
-            f"got {emb.tolist()}"
-        )
-    return idx
 
 
 # ------------------------------------------------------------------------------------------ steps
 @ProcessorStepRegistry.register(name="emma_split_robot_state")
 @dataclass
 class EmmaSplitRobotStateStep(ProcessorStep):
-    """Split a flat ``observation.state`` in ``rig.ROBOT_STATE_NAMES`` order into the schema's keys."""
+    """Split a flat ``observation.state`` in ``robot_observation.ROBOT_STATE_NAMES`` order into the schema's keys."""
 
     def __call__(self, transition: EnvTransition) -> EnvTransition:
         obs = transition.get(TransitionKey.OBSERVATION)
@@ -203,14 +82,14 @@ class EmmaSplitRobotStateStep(ProcessorStep):
         state = obs[schema.OBS_STATE]
         if state.shape[-1] == len(schema.JOINT_NAMES):
             return transition
-        if state.shape[-1] != len(rig.ROBOT_STATE_NAMES):
+        if state.shape[-1] != len(robot_observation.ROBOT_STATE_NAMES):
             raise ValueError(
                 f"{schema.OBS_STATE} has {state.shape[-1]} values: expected {len(schema.JOINT_NAMES)} joints "
-                f"(EMMA dataset / env) or the robot's flat layout of {len(rig.ROBOT_STATE_NAMES)} "
-                "(rig.ROBOT_STATE_NAMES)"
+                f"(EMMA dataset / env) or the robot's flat layout of {len(robot_observation.ROBOT_STATE_NAMES)} "
+                "(robot_observation.ROBOT_STATE_NAMES)"
             )
         tensor = torch.as_tensor(state)
-        parts = rig.split_robot_state(tensor.detach().cpu().numpy())
+        parts = robot_observation.split_robot_state(tensor.detach().cpu().numpy())
         obs = dict(obs)
         for key, value in parts.items():
             obs[key] = torch.from_numpy(np.ascontiguousarray(value)).to(device=tensor.device, dtype=torch.float32)
@@ -326,8 +205,8 @@ class EmmaSourceNormalizerStep(ProcessorStep):
 class EmmaRobotCommandStep(ProcessorStep):
     """Check and clamp the 16-D robot command: ViperX joint limits, gripper in [0, 1], base (v, omega) limits."""
 
-    max_linear_velocity: float = 1.6
-    max_angular_velocity: float = 1.5
+    max_linear_velocity: float = MAX_LINEAR_VELOCITY
+    max_angular_velocity: float = MAX_ANGULAR_VELOCITY
 
     def __call__(self, transition: EnvTransition) -> EnvTransition:
         action = transition.get(TransitionKey.ACTION)
@@ -353,7 +232,9 @@ class EmmaRobotCommandStep(ProcessorStep):
         return features
 
 
-def clamp_robot_command(command: Tensor, max_v: float = 1.6, max_omega: float = 1.5) -> Tensor:
+def clamp_robot_command(
+    command: Tensor, max_v: float = MAX_LINEAR_VELOCITY, max_omega: float = MAX_ANGULAR_VELOCITY
+) -> Tensor:
     """Clamp (..., 16) commands: arm joints to the ViperX limits, grippers to [0, 1], base to |v|, |omega| limits.
 
     Bounds are rounded inwards to the command's dtype, so a float32 command read back as float64 stays within.
@@ -388,8 +269,6 @@ def make_emma_pre_post_processors(
     if source_stats is None:
         meta = dataset_meta or getattr(config, "_runtime_dataset_meta", None)
         if meta is not None:
-            from .stats import compute_source_stats, resolve_source_stats
-
             raw = compute_source_stats(meta.root, config.chunk_size)
             source_stats = resolve_source_stats(raw, config.min_std)
         else:

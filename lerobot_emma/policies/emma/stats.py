@@ -3,7 +3,7 @@
 Statistics are computed from the dataset's own parquet files (``<root>/data/**/*.parquet``, read with pyarrow)
 separately for each source (``observation.embodiment``: human, robot) and over *valid* values only: a
 dimension enters a source's mean/std only at frames whose validity flag is set, and action targets are
-first built exactly as the policy's processor builds them (:func:`processor_emma.build_targets`: chunks of
+first built exactly as the policy's processor builds them (:func:`.targets.build_targets`: chunks of
 ``chunk_size`` steps expressed in the camera / base frames at t, LeRobot's end-of-episode padding
 excluded). Filler of absent modalities and padding therefore never reach the statistics. (The per-episode
 stats in ``meta/episodes`` are in world frames and include filler, so they cannot serve here.)
@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from lerobot_emma import schema
 
-from .processor_emma import (
+from .targets import (
     N_QUANTITIES,
     NORMALIZED_OBS_KEYS,
     SOURCES,

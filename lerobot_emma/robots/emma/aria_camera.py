@@ -5,7 +5,7 @@ only in ``connect``) the way its ``streaming_subscribe`` / undistortion samples 
 ``StreamingManager`` with a streaming profile and ephemeral certificates, the device's factory calibration
 from ``sensors_calibration()``, and a ``StreamingClient`` observer receiving ``on_image_received`` for the RGB
 camera. Frames are resampled into the schema's upright pinhole ego camera by the same
-:class:`lerobot_emma.datasets.rectify.Rectifier` that rectifies the human recordings (FISHEYE624 model, upright
+:class:`lerobot_emma.aria.rectify.Rectifier` that rectifies the human recordings (FISHEYE624 model, upright
 rotation, ``fov_deg`` vertical field of view), so robot and human ego images share one camera model. Any
 other LeRobot camera can stand in for the ego view (e.g. an OpenCV capture of the glasses' video).
 """
@@ -22,11 +22,13 @@ from lerobot.cameras.camera import Camera
 from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
 
 from lerobot_emma import schema
-from lerobot_emma.aria.calibration import CameraCalibration
+from lerobot_emma.aria.calibration import CameraCalibration, calibration_from_projectaria
+from lerobot_emma.aria.camera_models import PinholeCamera
+from lerobot_emma.extras import import_extra
 from lerobot_emma.robots.emma.config_aria_camera import AriaCameraConfig
 
 if TYPE_CHECKING:
-    from lerobot_emma.datasets.rectify import Rectifier
+    from lerobot_emma.aria.rectify import Rectifier
 
 logger = logging.getLogger(__name__)
 
@@ -47,36 +49,11 @@ def import_aria_sdk() -> Any:
     return aria
 
 
-PROJECTARIA_MODELS = {
-    "FISHEYE624": "FisheyeRadTanThinPrism",
-    "KANNALA_BRANDT_K3": "KannalaBrandtK3",
-    "LINEAR": "Linear",
-    "SPHERICAL": "Spherical",
-}
-
-
-def calibration_from_projectaria(calib: Any) -> CameraCalibration:
-    """Our :class:`CameraCalibration` from a projectaria-tools ``CameraCalibration`` (device factory calibration)."""
-    model = calib.get_model_name()
-    name = PROJECTARIA_MODELS.get(getattr(model, "name", str(model)).split(".")[-1])
-    if name is None:
-        raise ValueError(f"Aria camera {calib.get_label()!r}: unsupported projection model {model}")
-    width, height = (int(v) for v in calib.get_image_size())
-    return CameraCalibration(
-        label=calib.get_label(),
-        T_device_camera=np.asarray(calib.get_transform_device_camera().to_matrix(), dtype=np.float64),
-        model=name,
-        params=np.asarray(calib.get_projection_params(), dtype=np.float64),
-        image_size=(width, height),
-        serial_number=calib.get_serial_number(),
-    )
-
-
 def make_rectifier(
     calibration: CameraCalibration, frame: np.ndarray, config: AriaCameraConfig, size: tuple[int, int] | None = None
 ) -> Rectifier:
     """The schema's ego rectification for frames shaped like ``frame`` (target ``size`` = (width, height))."""
-    from lerobot_emma.datasets.rectify import PinholeCamera, Rectifier
+    from lerobot_emma.aria.rectify import Rectifier  # cv2: imported with the first frame
 
     width, height = size or (config.width, config.height)
     if width is None or height is None:
@@ -137,8 +114,9 @@ class AriaCamera(Camera):
         if self.is_connected:
             raise DeviceAlreadyConnectedError(f"{self} is already connected")
         aria = self._aria = import_aria_sdk()
-        from projectaria_tools.core.calibration import device_calibration_from_json_string
-
+        pa_calibration = import_extra(
+            "projectaria_tools.core.calibration", "projectaria-tools", "aria", "The Aria camera"
+        )
         cfg = self.config
         client_config = aria.DeviceClientConfig()
         if cfg.device_ip:
@@ -159,7 +137,7 @@ class AriaCamera(Camera):
             self._manager.streaming_config = streaming_config
             self._manager.start_streaming()
 
-            calib = device_calibration_from_json_string(self._manager.sensors_calibration())
+            calib = pa_calibration.device_calibration_from_json_string(self._manager.sensors_calibration())
             self.calibration = calibration_from_projectaria(calib.get_camera_calib("camera-rgb"))
 
             self._client = self._manager.streaming_client

@@ -9,10 +9,9 @@ from lerobot.cameras.realsense import RealSenseCameraConfig
 from lerobot.robots import RobotConfig
 
 from lerobot_emma import schema
-from lerobot_emma.robots import viperx
+from lerobot_emma.embodiment import viperx
+from lerobot_emma.embodiment.rig import CAMERA_NAMES, RigGeometry
 from lerobot_emma.robots.emma.config_aria_camera import AriaCameraConfig
-from lerobot_emma.robots.emma.viperx_bus import CALIBRATION_POSES
-from lerobot_emma.robots.rig import CAMERA_NAMES, RigGeometry
 from lerobot_emma.robots.tracer import TracerConfig
 
 #: Sleep pose of the ViperX yaml plus a closed gripper: where ``disconnect()`` parks each arm.
@@ -78,8 +77,8 @@ class EmmaRobotConfig(RobotConfig):
                 f"emma robot config: the ego camera's fov_deg ({ego.fov_deg}) must equal rig.ego_fovy_deg "
                 f"({self.rig.ego_fovy_deg}): one ego camera model for human, sim and robot frames"
             )
-        if self.calibration_pose not in CALIBRATION_POSES:
-            raise ValueError(f"emma robot config: calibration_pose must be one of {CALIBRATION_POSES}")
+        if self.calibration_pose not in viperx.CALIBRATION_POSES:
+            raise ValueError(f"emma robot config: calibration_pose must be one of {viperx.CALIBRATION_POSES}")
         for side in ("left", "right"):
             rest = getattr(self, f"rest_pose_{side}")
             if len(rest) != len(viperx.JOINT_NAMES):

@@ -4,7 +4,7 @@ Hardware: two ViperX 300s arms (LeRobot ``DynamixelMotorsBus``, :mod:`.viperx_bu
 over classical CAN (:mod:`lerobot_emma.robots.tracer`), Aria glasses as the ego camera and RealSense D405
 wrist cameras through LeRobot's camera layer.
 
-Features are those of ``emma_sim``, from :mod:`lerobot_emma.robots.rig`: observations
+Features are those of ``emma_sim``, from :mod:`lerobot_emma.embodiment.rig`: observations
 ``robot_observation_features()`` (the schema's robot observation keys flattened, computed by
 ``RobotObservationBuilder`` from the 14 joint readings and the odometry pose, plus ``ego``,
 ``wrist_left`` and ``wrist_right`` frames resized to the schema's image shape); actions
@@ -40,8 +40,8 @@ from lerobot.cameras import make_cameras_from_configs
 from lerobot.robots import Robot
 from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
 
-from lerobot_emma import schema
-from lerobot_emma.robots import rig
+from lerobot_emma import robot_observation, schema
+from lerobot_emma.embodiment import rig
 from lerobot_emma.robots.emma.config_emma import EmmaRobotConfig
 from lerobot_emma.robots.emma.viperx_bus import ArmBusError, ViperXArm
 from lerobot_emma.robots.tracer import TracerBase, TracerError
@@ -75,7 +75,7 @@ class EmmaRobot(Robot):
         }
         self.base = TracerBase(config.base)
         self.cameras = make_cameras_from_configs(config.cameras)
-        self.builder = rig.RobotObservationBuilder(config.rig)
+        self.builder = robot_observation.RobotObservationBuilder(config.rig)
         half = len(schema.JOINT_NAMES) // 2
         self._lower = np.concatenate([self.arms[s].lower for s in SIDES])
         self._upper = np.concatenate([self.arms[s].upper for s in SIDES])
@@ -94,11 +94,11 @@ class EmmaRobot(Robot):
     # -- features --
     @cached_property
     def observation_features(self) -> dict[str, type | tuple]:
-        return rig.robot_observation_features((self.config.image_size, self.config.image_size, 3))
+        return robot_observation.robot_observation_features((self.config.image_size, self.config.image_size, 3))
 
     @cached_property
     def action_features(self) -> dict[str, type]:
-        return rig.robot_action_features()
+        return robot_observation.robot_action_features()
 
     # -- lifecycle --
     @property
@@ -200,7 +200,7 @@ class EmmaRobot(Robot):
             self._require_connected()
             joints = self.read_joints()
             feedback = self.base.read_feedback()
-            obs: dict[str, Any] = rig.flatten_observation(self.builder(joints, np.asarray(feedback.pose)))
+            obs: dict[str, Any] = robot_observation.flatten_observation(self.builder(joints, np.asarray(feedback.pose)))
             for name in rig.CAMERA_NAMES:
                 obs[name] = self._fit_image(name, self.cameras[name].read_latest())
         except BaseException:

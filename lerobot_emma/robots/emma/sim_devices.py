@@ -28,7 +28,7 @@ TRACER on a Linux ``vcan`` interface).
     so the two must be commanded consistently or they fight. A joint moves towards the mean of the angles
     its torqued servos command, at ``speed`` rad/s; ``fight_ticks`` records the largest disagreement seen.
 
-:class:`TracerSim` (python-can's virtual bus)
+:class:`TracerSim` (python-can's virtual bus; python-can, extra ``hardware``, is imported when one is created)
     Answers 0x421 (CAN command mode) and 0x111 (motion command), records each received command with the
     bus timestamp, and sends 0x211 / 0x221 / 0x311 feedback at ``rate`` Hz, packed with ``struct`` from
     the protocol table (not with the driver's encoders).
@@ -45,11 +45,15 @@ import threading
 import time
 import tty
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import can
 import numpy as np
 
-from lerobot_emma.robots import viperx
+from lerobot_emma.embodiment import viperx
+from lerobot_emma.extras import import_extra
+
+if TYPE_CHECKING:
+    import can
 
 # --- Protocol 2.0 -------------------------------------------------------------------------------------------
 HEADER = b"\xff\xff\xfd\x00"
@@ -444,7 +448,8 @@ class TracerSim:
     """A TRACER on a python-can bus: feedback at ``rate`` Hz, ideal actuator following the last command."""
 
     def __init__(self, channel: str, interface: str = "virtual", rate: float = 100.0, track: float = 0.5) -> None:
-        self.bus = can.Bus(interface=interface, channel=channel)
+        self._can = import_extra("can", "python-can", "hardware", "The simulated TRACER (python-can bus)")
+        self.bus = self._can.Bus(interface=interface, channel=channel)
         self.period, self.track = 1.0 / rate, track
         self.enabled = False
         self.feedback_on = True
@@ -505,7 +510,7 @@ class TracerSim:
                 0x311: struct.pack(">ii", round(self.left_mm), round(self.right_mm)),
             }
             for arb, data in frames.items():
-                self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
+                self.bus.send(self._can.Message(arbitration_id=arb, data=data, is_extended_id=False))
 
 
 def main(argv: list[str] | None = None) -> None:  # pragma: no cover - interactive dry run

@@ -1,6 +1,6 @@
 """One ViperX 300s arm on LeRobot's own ``DynamixelMotorsBus``: units, shadow servos, calibration, clamping.
 
-Servos (from :mod:`lerobot_emma.robots.viperx`, i.e. Interbotix's ``vx300s.yaml``)
+Servos (from :mod:`lerobot_emma.embodiment.viperx`, i.e. Interbotix's ``vx300s.yaml``)
     IDs 1..9 = waist, shoulder (2) + shoulder shadow (3), elbow (4) + elbow shadow (5), forearm_roll,
     wrist_angle, wrist_rotate, gripper. XM540-W270 for IDs 1-7, XM430-W350 for 8-9. 1 Mbit/s.
 
@@ -34,6 +34,10 @@ Calibration (a LeRobot calibration file, ``MotorCalibration`` per motor)
     in its sleep pose ("sleep"); each shadow's offset is then measured so it reads what its primary reads.
     Every measured offset is verified by reading the servo back (the e-Manual's sign first, then the other,
     which Interbotix's driver uses for normal-mode shadows), so a firmware that disagrees cannot go unnoticed.
+
+SDK
+    dynamixel-sdk and deepdiff (extra ``hardware``) are required when a :class:`ViperXArm` is created; LeRobot's
+    ``lerobot.motors.dynamixel`` imports the SDK only where it is installed, so this module imports without it.
 """
 
 from __future__ import annotations
@@ -49,7 +53,8 @@ from lerobot.motors import Motor, MotorCalibration, MotorNormMode
 from lerobot.motors.dynamixel import DynamixelMotorsBus, OperatingMode
 from lerobot.robots.utils import ensure_safe_goal_position
 
-from lerobot_emma.robots import viperx
+from lerobot_emma.embodiment import viperx
+from lerobot_emma.extras import import_extra
 
 logger = logging.getLogger(__name__)
 
@@ -58,7 +63,6 @@ TICKS_PER_REV = 4096
 LEROBOT_MAX_RES = 4095  # LeRobot's DEGREES scale: model resolution - 1
 SECONDARY_ID_DISABLED = 255
 MODELS = {"XM540-W270": "xm540-w270", "XM430-W350": "xm430-w350"}
-CALIBRATION_POSES = ("factory", "sleep")
 
 
 class ArmBusError(ConnectionError):
@@ -150,6 +154,8 @@ class ViperXArm:
         self.max_relative_target = max_relative_target
         self.shadow_tolerance = shadow_tolerance
         self.gripper_current_limit = gripper_current_limit
+        for module, package in (("dynamixel_sdk", "dynamixel-sdk"), ("deepdiff", "deepdiff")):
+            import_extra(module, package, "hardware", "The ViperX arm (Dynamixel bus)")
         mine = {k: v for k, v in (calibration or {}).items() if k in make_motors(prefix)}
         self.bus = DynamixelMotorsBus(port=port, motors=make_motors(prefix), calibration=mine)
         self._lower = np.array([js.spec.lower for js in self.joints[:-1]] + [0.0])
@@ -233,8 +239,8 @@ class ViperXArm:
         Writes and caches the calibration on the bus and returns it (the robot saves it as a LeRobot
         calibration file).
         """
-        if pose not in CALIBRATION_POSES:
-            raise ValueError(f"calibration pose must be one of {CALIBRATION_POSES}, got {pose!r}")
+        if pose not in viperx.CALIBRATION_POSES:
+            raise ValueError(f"calibration pose must be one of {viperx.CALIBRATION_POSES}, got {pose!r}")
         self.bus.calibration = factory_calibration(self.prefix)
         self._write_eeprom_config(torque_off=True)
         self._call("resetting calibration", self.bus.reset_calibration)  # homing 0, full range, clears cache

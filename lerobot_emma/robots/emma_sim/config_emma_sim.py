@@ -19,7 +19,9 @@ class EmmaSimConfig(RobotConfig):
     ``lerobot-record`` never tells a robot that an episode starts, so the simulated robot resets its scene
     (next seed) on ``connect()`` and at the first observation after ``episode_time_s + reset_time_s`` of
     wall time since its episode began: pass the same values as ``--dataset.episode_time_s`` and
-    ``--dataset.reset_time_s`` and every recorded episode starts on a fresh scene.
+    ``--dataset.reset_time_s`` and every recorded episode starts on a fresh scene. A recorder that starts
+    episodes itself (``lerobot-emma-record-sim``, by step count) sets ``wall_clock_episodes=False`` and calls
+    :meth:`~lerobot_emma.robots.emma_sim.EmmaSim.new_episode`.
     """
 
     task: str = "handover_wine"  # handover_wine | handover_wine_scene_gen | table_service
@@ -29,6 +31,7 @@ class EmmaSimConfig(RobotConfig):
     fps: int = schema.FPS
     episode_time_s: float = 60.0  # = --dataset.episode_time_s
     reset_time_s: float = 60.0  # = --dataset.reset_time_s
+    wall_clock_episodes: bool = True  # next episode after episode_time_s + reset_time_s of wall time
     sim_id: str = "emma_sim"  # the emma_expert teleoperator drives the sim registered under this id
 
     def __post_init__(self) -> None:

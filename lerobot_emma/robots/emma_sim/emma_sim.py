@@ -1,8 +1,8 @@
 """The ``emma_sim`` LeRobot ``Robot``: the MuJoCo EMMA env behind exactly the hardware robot's features.
 
-Observations and actions use :func:`lerobot_emma.robots.rig.robot_observation_features` /
-:func:`~lerobot_emma.robots.rig.robot_action_features`, like the hardware ``emma`` robot, and the
-non-image values come from the same :class:`~lerobot_emma.robots.rig.RobotObservationBuilder` (through the
+Observations and actions use :func:`lerobot_emma.robot_observation.robot_observation_features` /
+:func:`~lerobot_emma.robot_observation.robot_action_features`, like the hardware ``emma`` robot, and the
+non-image values come from the same :class:`~lerobot_emma.robot_observation.RobotObservationBuilder` (through the
 env). The running simulation is registered under ``config.sim_id`` in :data:`ACTIVE_SIMS` so that the
 ``emma_expert`` teleoperator can script the same scene.
 """
@@ -16,8 +16,8 @@ from functools import cached_property
 import numpy as np
 from lerobot.robots import Robot
 
-from lerobot_emma import schema
-from lerobot_emma.robots import rig
+from lerobot_emma import robot_observation, schema
+from lerobot_emma.embodiment import rig
 from lerobot_emma.robots.emma_sim.config_emma_sim import EmmaSimConfig
 
 __all__ = ["ACTIVE_SIMS", "EmmaSim"]
@@ -44,11 +44,11 @@ class EmmaSim(Robot):
 
     @cached_property
     def observation_features(self) -> dict:
-        return rig.robot_observation_features((self.config.image_size, self.config.image_size, 3))
+        return robot_observation.robot_observation_features((self.config.image_size, self.config.image_size, 3))
 
     @cached_property
     def action_features(self) -> dict:
-        return rig.robot_action_features()
+        return robot_observation.robot_action_features()
 
     @property
     def is_connected(self) -> bool:
@@ -87,10 +87,11 @@ class EmmaSim(Robot):
     def get_observation(self) -> dict:
         if not self.is_connected:
             raise RuntimeError(f"{self} is not connected")
-        if time.perf_counter() - self._episode_start >= self.config.episode_time_s + self.config.reset_time_s:
+        episode_s = self.config.episode_time_s + self.config.reset_time_s
+        if self.config.wall_clock_episodes and time.perf_counter() - self._episode_start >= episode_s:
             self.new_episode()
         flat = {}
-        for key, names in rig.STATE_LAYOUT:
+        for key, names in robot_observation.STATE_LAYOUT:
             raw = self.obs["agent_pos"] if key == schema.OBS_STATE else self.obs[key.removeprefix("observation.")]
             flat.update(zip(names, np.asarray(raw, dtype=np.float64).reshape(-1).tolist(), strict=True))
         for cam in rig.CAMERA_NAMES:

@@ -11,8 +11,7 @@ from functools import cached_property
 
 from lerobot.teleoperators.teleoperator import Teleoperator
 
-from lerobot_emma import schema
-from lerobot_emma.robots import rig
+from lerobot_emma import robot_observation, schema
 from lerobot_emma.teleoperators.emma_expert.config_emma_expert import EmmaExpertConfig
 
 __all__ = ["EmmaExpert"]
@@ -33,7 +32,7 @@ class EmmaExpert(Teleoperator):
 
     @cached_property
     def action_features(self) -> dict:
-        return rig.robot_action_features()
+        return robot_observation.robot_action_features()
 
     @cached_property
     def feedback_features(self) -> dict:

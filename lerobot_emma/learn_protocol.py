@@ -1,0 +1,114 @@
+"""The rules of ``make demo SCALE=learn``: seed lists, which demonstrations are kept, which checkpoint is tested.
+
+Seeds (one scene layout per seed; every list disjoint from every other, checked by :class:`SeedPlan`):
+
+==============================  ===================================  =====================================
+data                            seeds                                 command
+==============================  ===================================  =====================================
+simulated-person recordings     ``[0, N_h)``                          ``lerobot-emma-record-human --seed=0``
+static robot demonstrations     ``[1000, 1000 + N_r)``                the sim recorder, ``--robot.seed=1000``
+mobile robot demonstrations     ``[3000, 3000 + N_m)`` (control)      the sim recorder, ``--robot.seed=3000``
+validation                      ``[5000, 5000 + n_val)``, n_val <= 10  ``lerobot-eval --seed=5000``
+test                            ``[9000, 9050)``                      ``lerobot-eval --seed=9000``
+==============================  ===================================  =====================================
+
+``lerobot-eval --seed=S --eval.n_episodes=n --eval.batch_size=1`` runs episode ``i`` on seed ``S + i``
+(``lerobot_eval.eval_policy``: ``start_seed + batch_ix * num_envs``; ``EmmaEnv.reset(seed)`` samples the layout
+from ``numpy.random.default_rng(seed)``). Note that lerobot-eval's default ``--seed`` is 1000: always pass it.
+
+Only demonstrations the scripted expert completed are converted (standard practice for imitation data: a dropped
+glass is not a behaviour to imitate). Checkpoints are chosen on the validation seeds only (:data:`CHECKPOINT_RULE`)
+and the chosen one is evaluated once on the test seeds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from itertools import combinations
+
+HUMAN_SEED = 0
+STATIC_SEED = 1000
+MOBILE_SEED = 3000
+VALIDATION_SEED = 5000
+MAX_VALIDATION_SEEDS = 10
+TEST_SEED = 9000
+TEST_SEEDS = 50
+
+CHECKPOINT_RULE = (
+    "highest full-task success on the validation seeds; ties broken by the mean number of stages reached, "
+    "then by the later training step"
+)
+
+
+@dataclass(frozen=True)
+class SeedPlan:
+    """The seed range of every data source and evaluation split; construction fails when two overlap."""
+
+    human: range
+    static: range
+    mobile: range
+    validation: range
+    test: range
+
+    def __post_init__(self) -> None:
+        if len(self.validation) > MAX_VALIDATION_SEEDS:
+            raise ValueError(f"at most {MAX_VALIDATION_SEEDS} validation seeds, got {len(self.validation)}")
+        for (a, ra), (b, rb) in combinations(self.ranges().items(), 2):
+            if ra and rb and ra.start < rb.stop and rb.start < ra.stop:
+                raise ValueError(
+                    f"{a} seeds [{ra.start}, {ra.stop}) overlap {b} seeds [{rb.start}, {rb.stop}): lower the counts"
+                )
+
+    @classmethod
+    def for_counts(cls, human: int, static: int, mobile: int, validation: int, test: int) -> SeedPlan:
+        """The learn protocol's ranges for these counts (each from its fixed first seed)."""
+        return cls(
+            human=range(HUMAN_SEED, HUMAN_SEED + human),
+            static=range(STATIC_SEED, STATIC_SEED + static),
+            mobile=range(MOBILE_SEED, MOBILE_SEED + mobile),
+            validation=range(VALIDATION_SEED, VALIDATION_SEED + validation),
+            test=range(TEST_SEED, TEST_SEED + test),
+        )
+
+    def ranges(self) -> dict[str, range]:
+        """Name -> range, in table order."""
+        return {
+            "human": self.human,
+            "static": self.static,
+            "mobile": self.mobile,
+            "validation": self.validation,
+            "test": self.test,
+        }
+
+    def as_dict(self) -> dict[str, dict[str, int]]:
+        """JSON form: first seed, end (exclusive) and count of every range."""
+        return {k: {"start": r.start, "stop": r.stop, "count": len(r)} for k, r in self.ranges().items()}
+
+
+def successful_episodes(outcomes: Sequence[Mapping]) -> list[int]:
+    """Episode indices of the demonstrations the expert completed (``success`` in the recorder's outcomes)."""
+    return [int(o["episode_index"]) for o in outcomes if o["success"]]
+
+
+@dataclass(frozen=True)
+class CheckpointScore:
+    """Validation result of one saved checkpoint."""
+
+    step: int
+    successes: int  # full-task successes on the validation seeds
+    trials: int
+    mean_stages: float  # mean number of subtask stages reached
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.trials
+
+
+def choose_checkpoint(scores: Sequence[CheckpointScore]) -> CheckpointScore:
+    """The checkpoint :data:`CHECKPOINT_RULE` picks."""
+    if not scores:
+        raise ValueError("no checkpoint was evaluated on the validation seeds")
+    if len({s.trials for s in scores}) != 1:
+        raise ValueError(f"checkpoints were validated on different numbers of seeds: {[s.trials for s in scores]}")
+    return max(scores, key=lambda s: (s.successes, s.mean_stages, s.step))

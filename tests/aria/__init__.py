@@ -1,0 +1,1 @@
+"""The Aria MPS/VRS format: readers, writers, camera models, alignment of hands to the head trajectory."""

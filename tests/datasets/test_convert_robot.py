@@ -1,0 +1,253 @@
+"""Robot converter: ALOHA HDF5 (JPEG and raw), base odometry, units, recorded emma_sim datasets, bad input."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import cv2
+import h5py
+import numpy as np
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_emma import schema, testing
+from lerobot_emma.datasets.aloha_hdf5 import AlohaFormatError, read_aloha_episode
+from lerobot_emma.datasets.robot import (
+    RobotConvertConfig,
+    build_aloha_episode,
+    build_lerobot_episode,
+    fit_image,
+    resample_indices,
+    to_schema_joints,
+)
+from lerobot_emma.embodiment import viperx
+from lerobot_emma.embodiment.rig import RigGeometry
+from lerobot_emma.geometry import pose_matrix, transform_points
+from lerobot_emma.robot_observation import RobotObservationBuilder, flatten_observation, robot_observation_features
+from lerobot_emma.scripts import convert_robot
+from lerobot_emma.scripts.convert_robot import ConvertRobotConfig
+from tests.datasets.parquet import column, parquet_table
+
+
+@pytest.fixture(scope="module")
+def converted(tmp_path_factory) -> tuple[Path, Path, Path]:
+    """A static JPEG-compressed and a mobile raw-image ALOHA episode, converted by the CLI with 2 workers."""
+    root = tmp_path_factory.mktemp("aloha")
+    static = testing.write_aloha_hdf5(root / "in" / "episode_0.hdf5", n=50, compressed=True, mobile=False)
+    mobile = testing.write_aloha_hdf5(root / "in" / "episode_1.hdf5", n=100, compressed=False, mobile=True, seed=1)
+    out = root / "robot"
+    small = RobotConvertConfig(image_height=32, image_width=32)
+    convert_robot.main(ConvertRobotConfig(episodes=root / "in", output=out, repo_id="local/robot", convert=small,
+                                          num_workers=2, quiet=True))  # fmt: skip
+    return static, mobile, out
+
+
+def test_aloha_static_episode(converted) -> None:
+    """Joints resampled 50 -> 30 Hz, FK grippers in the ego camera frame, navigation masked with exact zeros."""
+    static, _, out = converted
+    df = parquet_table(out)
+    ep = df[df["episode_index"] == 0]
+    with h5py.File(static) as f:
+        qpos, action = f["/observations/qpos"][()], f["/action"][()]
+    idx = resample_indices(len(qpos), 50, 30)
+    assert len(ep) == len(idx) == 30 and np.array_equal(idx[:4], [0, 2, 3, 5])
+    np.testing.assert_allclose(column(ep, schema.OBS_STATE), qpos[idx], atol=1e-6)
+    acts = column(ep, schema.ACTION)
+    np.testing.assert_allclose(acts[:, schema.ACTION_SLICES["joints"]], action[idx], atol=1e-6)
+    # Grippers: ViperX FK through the rig's mounts, seen from the ego camera, agree with the world targets.
+    camera = column(ep, schema.OBS_CAMERA_POSE)
+    ee_cam = column(ep, schema.OBS_EE_POS).reshape(-1, 2, 3)
+    ee_world = transform_points(pose_matrix(camera[:, :3], camera[:, 3:])[:, None], ee_cam)
+    np.testing.assert_allclose(acts[:, schema.ACTION_SLICES["ee_world"]].reshape(-1, 2, 3), ee_world, atol=1e-5)
+    rig = RigGeometry()
+    left = viperx.forward_kinematics(qpos[idx[0], :6])[:3, 3]
+    mount = np.array(rig.left_mount.pos)
+    # Inverted mount (roll pi): base_link x forward, y and z flipped.
+    np.testing.assert_allclose(ee_world[0, 0], mount + left * np.array([1.0, -1.0, -1.0]), atol=1e-5)
+    # Static: base pose, command, phase are filler zeros with their flags 0; joints and grippers valid.
+    nav = np.r_[schema.ACTION_SLICES["base_pose"], schema.ACTION_SLICES["base_command"], schema.ACTION_SLICES["phase"]]
+    assert np.all(acts[:, nav] == 0)
+    np.testing.assert_array_equal(acts[:, schema.ACTION_SLICES["valid"]], np.tile([1, 1, 1, 0, 0], (len(ep), 1)))
+    assert np.all(column(ep, schema.OBS_BASE_POSE) == 0)
+    assert np.all(column(ep, schema.OBS_EMBODIMENT) == float(schema.Embodiment.ROBOT))
+
+
+def test_aloha_images_decode_to_the_source_frames(converted) -> None:
+    """The ego / wrist videos show the source frames, centre-cropped and resized (up to AV1 compression)."""
+    static, _, out = converted
+    ds = LeRobotDataset("local/robot", root=out)
+    episode = read_aloha_episode(static)
+    for key, cam in ((schema.OBS_IMAGE_EGO, "cam_high"), (schema.OBS_IMAGE_WRIST_RIGHT, "cam_right_wrist")):
+        decoded = (ds[4][key].permute(1, 2, 0).numpy() * 255).astype(np.float64)
+        source = episode.images(cam, np.array([resample_indices(50, 50, 30)[4]]))[0]
+        h, w = source.shape[:2]
+        expected = cv2.resize(source[:, (w - h) // 2 : (w - h) // 2 + h], (32, 32), interpolation=cv2.INTER_AREA)
+        assert np.abs(decoded - expected).mean() < 12.0
+
+
+def test_mobile_episode_integrates_base_velocities(converted) -> None:
+    """Constant (v, omega) after the first half: the base pose follows the analytic arc; phases labelled."""
+    _, mobile, out = converted
+    df = parquet_table(out)
+    ep = df[df["episode_index"] == 1]
+    with h5py.File(mobile) as f:
+        base_action = f["/base_action"][()]
+    idx = resample_indices(100, 50, 30)
+    pose = column(ep, schema.OBS_BASE_POSE)
+    t_src = np.arange(100) / 50.0
+    start = int(np.argmax(base_action[:, 0] > 0))
+    tau = np.clip(t_src[idx] - t_src[start], 0, None)
+    v, w = 0.4, 0.3
+    expected = np.stack([v / w * np.sin(w * tau), v / w * (1 - np.cos(w * tau)), w * tau], axis=1)
+    np.testing.assert_allclose(pose, expected, atol=5e-3)  # explicit Euler at 50 Hz
+    acts = column(ep, schema.ACTION)
+    np.testing.assert_allclose(acts[:, schema.ACTION_SLICES["base_pose"]], pose, atol=1e-6)
+    np.testing.assert_allclose(acts[:, schema.ACTION_SLICES["base_command"]], base_action[idx], atol=1e-6)
+    assert np.all(acts[:, schema.ACTION_SLICES["valid"]][:, 3:] == 1)
+    assert set(np.unique(acts[:, schema.ACTION_SLICES["phase"]])) <= {0.0, 1.0}
+    # The ego camera rides on the base: its ground position moves with the base pose.
+    camera = column(ep, schema.OBS_CAMERA_POSE)
+    heading = pose[:, 2]
+    offset = RigGeometry().ego_pos[0]
+    np.testing.assert_allclose(camera[:, 0], pose[:, 0] + offset * np.cos(heading), atol=1e-5)
+
+
+def test_gripper_and_joint_units() -> None:
+    joints = np.zeros((2, 14))
+    joints[0, [6, 13]] = viperx.GRIPPER_JOINT_OPEN
+    joints[1, [6, 13]] = viperx.GRIPPER_JOINT_CLOSE
+    np.testing.assert_allclose(to_schema_joints(joints, "rad", "joint_rad")[:, [6, 13]], [[1, 1], [0, 0]])
+    degrees = np.full((1, 14), 90.0)
+    degrees[0, [6, 13]] = 50.0
+    out = to_schema_joints(degrees, "deg", "range_0_100")
+    np.testing.assert_allclose(out[0, 0], np.pi / 2)
+    np.testing.assert_allclose(out[0, [6, 13]], 0.5)
+    finger = np.zeros((1, 14))
+    finger[0, [6, 13]] = viperx.GRIPPER_FINGER_POSITION_OPEN
+    np.testing.assert_allclose(to_schema_joints(finger, "rad", "finger_m")[0, [6, 13]], 1.0)
+    wide = np.zeros((48, 64, 3), np.uint8)
+    wide[:, 8:56] = 255
+    assert fit_image(wide, (16, 16, 3)).min() == 255  # the centre crop removes the black side bands
+
+
+def _recorded_emma_sim(root: Path, n: int = 20) -> Path:
+    """A dataset in the layout lerobot-record writes for --robot.type=emma_sim: a mobile then a static episode."""
+    from lerobot.utils.feature_utils import hw_to_dataset_features
+
+    obs_features = robot_observation_features((32, 32, 3))
+    features = {
+        **hw_to_dataset_features(dict.fromkeys(schema.ROBOT_COMMAND_NAMES, float), "action"),
+        **hw_to_dataset_features(obs_features, "observation"),
+    }
+    ds = LeRobotDataset.create("local/emma_record", 30, features, root=root, robot_type="emma_sim")
+    builder = RobotObservationBuilder()
+    t = np.arange(n) / 30
+    for mobile, task in ((True, "hand over the glass"), (False, "wipe the table")):
+        builder.reset()
+        for i in range(n):
+            q = np.zeros(14)
+            q[[1, 8]] = -0.3 + 0.1 * np.sin(t[i])
+            q[[6, 13]] = 0.5
+            base = np.array([0.3 * t[i], 0.0, 0.1 * t[i]]) if mobile else np.zeros(3)
+            obs = builder(q, base)
+            frame = {"observation.state": np.array(list(flatten_observation(obs).values()), dtype=np.float32)}
+            frame["action"] = np.concatenate([q, [0.3, 0.1] if mobile else [0.0, 0.0]]).astype(np.float32)
+            for k, name in enumerate(("ego", "wrist_left", "wrist_right")):
+                frame[f"observation.images.{name}"] = np.roll(testing.pattern_frame(i, 32, 32), 3 * k, axis=0)
+            frame["task"] = task
+            ds.add_frame(frame)
+        ds.save_episode(parallel_encoding=False)
+    ds.finalize()
+    return root
+
+
+def test_lerobot_recorded_emma_sim_dataset(tmp_path: Path) -> None:
+    """A lerobot-record dataset of emma_sim converts: same observations, joint targets, task, mobile labels."""
+    root = _recorded_emma_sim(tmp_path / "rec")
+    episode = build_lerobot_episode(root, 0, RobotConvertConfig(image_height=32, image_width=32))
+    assert episode.task == "hand over the glass" and episode.num_frames == 20 and episode.info["mobile"]
+    df = parquet_table(root)
+    state = np.stack(df[df["episode_index"] == 0]["observation.state"].to_numpy())
+    from lerobot_emma.robot_observation import split_robot_state
+
+    recorded = split_robot_state(state)
+    for key in (schema.OBS_STATE, schema.OBS_EE_POS, schema.OBS_WAYPOINTS, schema.OBS_CAMERA_POSE,
+                schema.OBS_BASE_POSE):  # fmt: skip
+        np.testing.assert_allclose(episode.arrays[key], recorded[key], atol=1e-5)
+    acts = episode.arrays[schema.ACTION]
+    np.testing.assert_allclose(acts[:, schema.ACTION_SLICES["base_command"]], np.tile([0.3, 0.1], (20, 1)), atol=1e-6)
+    assert np.all(acts[:, schema.ACTION_SLICES["valid"]] == 1)
+    frames = list(episode.images())
+    assert len(frames) == 20 and frames[3][schema.OBS_IMAGE_EGO].shape == (32, 32, 3)
+    assert np.abs(frames[3][schema.OBS_IMAGE_EGO].astype(float) - testing.pattern_frame(3, 32, 32)).mean() < 20
+    static = build_lerobot_episode(root, 1, RobotConvertConfig(image_height=32, image_width=32))
+    assert static.task == "wipe the table" and not static.info["mobile"] and static.num_frames == 20
+    flags = static.arrays[schema.ACTION][:, schema.ACTION_SLICES["valid"]]
+    np.testing.assert_array_equal(flags, np.tile([1, 1, 1, 0, 0], (20, 1)))
+    assert (
+        np.abs(list(static.images())[0][schema.OBS_IMAGE_EGO].astype(float) - testing.pattern_frame(0, 32, 32)).mean()
+        < 20
+    )
+
+
+@pytest.mark.parametrize(
+    ("corrupt", "message"),
+    [
+        ("missing_action", "missing /action"),
+        ("qpos_shape", r"/observations/qpos has shape \(20, 7\), expected \(T, 14\)"),
+        ("nan", "NaN/inf in /observations/qpos at row 3"),
+        ("empty", "empty episode"),
+        ("missing_camera", "missing camera.*cam_left_wrist"),
+        ("short_images", "cam_high has 10 frames, qpos has 20"),
+        ("not_hdf5", "not a readable HDF5 file"),
+    ],
+)
+def test_bad_hdf5_names_file_and_key(tmp_path: Path, corrupt: str, message: str) -> None:
+    path = tmp_path / "episode.hdf5"
+    if corrupt == "not_hdf5":
+        path.write_text("not hdf5")
+    else:
+        testing.write_aloha_hdf5(path, n=20, image_hw=(8, 8), compressed=False)
+        with h5py.File(path, "a") as f:
+            if corrupt == "missing_action":
+                del f["/action"]
+            elif corrupt == "qpos_shape":
+                del f["/observations/qpos"]
+                f["/observations/qpos"] = np.zeros((20, 7))
+            elif corrupt == "nan":
+                f["/observations/qpos"][3, 2] = np.nan
+            elif corrupt == "empty":
+                for key in ("/observations/qpos", "/action"):
+                    del f[key]
+                    f[key] = np.zeros((0, 14))
+            elif corrupt == "missing_camera":
+                del f["/observations/images/cam_left_wrist"]
+            elif corrupt == "short_images":
+                data = f["/observations/images/cam_high"][:10]
+                del f["/observations/images/cam_high"]
+                f["/observations/images/cam_high"] = data
+    with pytest.raises(AlohaFormatError, match=message) as info:
+        build_aloha_episode(path)
+    assert str(path) in str(info.value)
+
+
+def convert(monkeypatch: pytest.MonkeyPatch, *argv: str) -> None:
+    """Run the ``lerobot-emma-convert-robot`` console script on ``argv``."""
+    monkeypatch.setattr(sys, "argv", ["lerobot-emma-convert-robot", *argv])
+    convert_robot.cli()
+
+
+def test_cli_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = f"--output={tmp_path / 'out'}"
+    with pytest.raises(SystemExit, match="no \\*.hdf5 episodes"):
+        convert(monkeypatch, f"--episodes={tmp_path}", out, "--quiet=true")
+    bad = tmp_path / "bad.hdf5"
+    bad.write_text("x")
+    with pytest.raises(SystemExit, match="bad.hdf5: not a readable HDF5 file"):
+        convert(monkeypatch, f"--episodes=[{bad}]", out, "--quiet=true")
+    with pytest.raises(SystemExit, match="no input episodes: give --episodes"):
+        convert(monkeypatch, out)
+    with pytest.raises(SystemExit, match="--episode_indices selects episodes of --lerobot_root"):
+        convert(monkeypatch, f"--episodes={bad}", "--episode_indices=[0]", out)
+    assert not (tmp_path / "out").exists()

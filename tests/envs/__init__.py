@@ -1,0 +1,1 @@
+"""The MuJoCo simulation: generated models, the gym env, task success stages, the scripted expert."""

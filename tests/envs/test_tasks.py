@@ -1,0 +1,104 @@
+"""Each success stage of the EMMA tasks fails when its condition is violated (paper Fig. 5 staged success).
+
+Violations are produced through the robot command only (a gripper opened too early, a base driven into the
+table), except where the test itself plays the world (the person stepping too close, the glass knocked).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lerobot_emma.envs.env import EmmaEnv
+from lerobot_emma.envs.expert import ScriptedExpert
+from lerobot_emma.envs.tasks import HANDOVER_RADIUS, make_task
+
+
+def _run_expert_until(env: EmmaEnv, expert: ScriptedExpert, reached: int, limit: int = 3000) -> dict:
+    info: dict = {}
+    for _ in range(limit):
+        _, _, terminated, _, info = env.step(expert.act())
+        assert not terminated or info["stages_reached"] >= reached, info
+        if info["stages_reached"] >= reached:
+            return info
+    raise AssertionError(f"expert never reached stage {reached}: {info}")
+
+
+def _open_grippers_and_wait(env: EmmaEnv, expert: ScriptedExpert, steps: int = 40) -> dict:
+    command = expert.act()
+    command[[6, 13]] = 1.0
+    info: dict = {}
+    for _ in range(steps):
+        _, _, terminated, _, info = env.step(command)
+        if terminated:
+            break
+    return info
+
+
+def test_holding_still_reaches_no_stage(physics_env: EmmaEnv, hold_command: np.ndarray) -> None:
+    physics_env.reset(seed=0)
+    for _ in range(60):
+        _, reward, terminated, _, info = physics_env.step(hold_command)
+    assert not terminated and info["stages_reached"] == 0 and reward == 0.0 and not info["is_success"]
+
+
+def test_chassis_collision_fails_current_subtask(physics_env: EmmaEnv, hold_command: np.ndarray) -> None:
+    physics_env.reset(seed=0)
+    command = hold_command
+    command[14] = 0.5  # straight into the table: the raised arms reach it first
+    for _ in range(60):
+        _, _, terminated, _, info = physics_env.step(command)
+        if terminated:
+            break
+    assert terminated and info["failure"] == "collision" and info["stage"] == "pick_glass"
+    assert not info["is_success"]
+    assert physics_env.task.status.info["collision"][1].startswith("table_")  # (robot geom, the table it hit)
+
+
+def test_dropped_glass_fails_navigation_stage(physics_env: EmmaEnv) -> None:
+    physics_env.reset(seed=1)
+    expert = ScriptedExpert(physics_env.task, physics_env.sim)
+    _run_expert_until(physics_env, expert, 1)  # glass picked
+    info = _open_grippers_and_wait(physics_env, expert)
+    assert info["failure"] == "dropped" and info["stage"] == "reach_person" and info["stages_reached"] == 1
+
+
+def test_handover_outside_zone_fails(physics_env: EmmaEnv) -> None:
+    physics_env.reset(seed=2)
+    expert = ScriptedExpert(physics_env.task, physics_env.sim)
+    info = _run_expert_until(physics_env, expert, 2)  # at the person, glass still in hand
+    assert physics_env.task.status.info["handover_distance"] > HANDOVER_RADIUS
+    info = _open_grippers_and_wait(physics_env, expert)
+    assert info["failure"] == "dropped" and info["stage"] == "handover" and not info["is_success"]
+    assert not physics_env.sim.data.eq_active[physics_env.sim.model.equality("person_takes_glass").id]
+
+
+def test_person_too_close_is_unsafe(physics_env: EmmaEnv, hold_command: np.ndarray) -> None:
+    physics_env.reset(seed=3)
+    m, d = physics_env.sim.model, physics_env.sim.data
+    d.mocap_pos[m.body("person").mocapid[0]] = (-0.55, 0.0, 0.0)  # 0.2 m behind the chassis
+    _, _, terminated, _, info = physics_env.step(hold_command)
+    assert terminated and info["failure"] == "unsafe"
+
+
+def test_table_service_glass_disturbed_and_dropped_utensils(hold_command: np.ndarray) -> None:
+    env = EmmaEnv("table_service", render_cameras=False)
+    try:
+        env.reset(seed=0)
+        adr = env.sim.model.joint("wine_glass_joint").qposadr[0]
+        env.sim.data.qpos[adr] += 0.05  # the glass knocked 5 cm
+        _, _, terminated, _, info = env.step(hold_command)
+        assert terminated and info["failure"] == "glass_disturbed" and info["stage"] == "pick_utensils"
+
+        env.reset(seed=1)
+        expert = ScriptedExpert(env.task, env.sim)
+        _run_expert_until(env, expert, 1)  # utensils picked
+        info = _open_grippers_and_wait(env, expert)
+        assert info["failure"] == "dropped" and info["stage"] == "place_utensils"
+    finally:
+        env.close()
+
+
+def test_unknown_task_is_a_clear_error() -> None:
+    with pytest.raises(ValueError, match="unknown EMMA task 'grocery'"):
+        make_task("grocery")

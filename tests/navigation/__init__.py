@@ -1,0 +1,1 @@
+"""Navigation and phases: SE(2) geometry, waypoint histories, retargeting, phase labelling and control."""

@@ -1,0 +1,1 @@
+"""The package as a whole: installation, plugin registration, import graph, the end-to-end demo."""
