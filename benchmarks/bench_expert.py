@@ -43,11 +43,11 @@ def run_episodes(task: str, seeds: range, policy: str, quiet: bool = False) -> d
     env = EmmaEnv(task, render_cameras=False)
     reached, failures, steps, wall = [], {}, [], []
     hold = np.concatenate([READY_JOINTS, [0.0, 0.0]])
-    max_steps = int(env.task.episode_seconds * env.fps)
+    max_steps = int(env.task_def.episode_seconds * env.fps)
     for seed in tqdm(seeds, desc=f"{task} {policy}", disable=quiet, leave=False):
         t0 = time.perf_counter()
         env.reset(seed=seed)
-        expert = ScriptedExpert(env.task, env.sim, "mobile") if policy == "expert" else None
+        expert = ScriptedExpert(env.task_def, env.sim, "mobile") if policy == "expert" else None
         info: dict = {}
         n_steps = 0
         for n_steps in range(1, max_steps + 1):  # noqa: B007  (the count is used after the loop)
@@ -63,7 +63,7 @@ def run_episodes(task: str, seeds: range, policy: str, quiet: bool = False) -> d
         elif not info["is_success"]:
             failures["timeout"] = failures.get("timeout", 0) + 1
     env.close()
-    stages = env.task.stages
+    stages = env.task_def.stages
     reached_arr = np.array(reached)
     cumulative = [100.0 * float(np.mean(reached_arr > i)) for i in range(len(stages))]
     return {

@@ -1,15 +1,15 @@
 """Benchmark: EMMA policy training throughput and inference latency on CPU, next to LeRobot's ACT.
 
-All policies run in this process on the same inputs: three 224x224 cameras (ego, two wrists) and the 14
-joints, batches of synthetic data in the shapes ``lerobot-train`` hands them. The EMMA-vs-ACT comparison is at
-the same input resolution: EMMA's default configuration (:class:`EmmaConfig`, with all its observation keys)
-with ``image_size=None``, so its ResNet-18 stems run on the 224x224 frames as ACT's ResNet-18 does (EMMA's
-default ``image_size=112`` would halve its input side and flatter the ratio). The baseline is LeRobot's ACT
-(random init, VAE on, ``chunk_size`` = EMMA's, 16-D action = the robot command) with ``dim_feedforward`` chosen so
-its parameter count matches EMMA's. A third row is the CPU preset (``EmmaConfig(preset="cpu")``: convnet stem at
-64 px, small trunk, bf16 autocast as ``lerobot-train`` / ``lerobot-eval`` run it): it gets the same 224x224
-inputs and resizes them to 64 px itself, as in ``lerobot-eval``; its ratio is against ACT at 224 px, i.e. the
-preset against the baseline, not a resolution-matched comparison.
+All policies run in this process on the same inputs, batches of synthetic data in the shapes ``lerobot-train``
+hands them: three cameras (ego, two wrists) and the 14 joints. The EMMA-vs-ACT comparison is at the same input
+resolution: every policy is fed 112x112 images, EMMA's default backbone resolution (``EmmaConfig.image_size``),
+so EMMA's default configuration (:class:`EmmaConfig`, with all its observation keys) runs unchanged and ACT's
+ResNet-18 sees the same pixels as EMMA's. (Fed the datasets' 224x224 frames, EMMA would halve them and ACT would
+not, which flatters the ratio.) The baseline is LeRobot's ACT (random init, VAE on, ``chunk_size`` = EMMA's, 16-D
+action = the robot command) with ``dim_feedforward`` chosen so its parameter count matches EMMA's. A third row is
+the CPU preset (``EmmaConfig(preset="cpu")``: convnet stem at 64 px, small trunk, bf16 autocast as
+``lerobot-train`` / ``lerobot-eval`` run it), fed the same images, which it resizes to 64 px itself; its ratio
+is the preset against ACT at 112 px, not a resolution-matched comparison.
 
 - training: samples/s of forward + backward + AdamW step, batch ``--policy-batch-size`` (EMMA: half human, half
   robot samples, as co-training does; ACT sees every camera of every sample).
@@ -44,7 +44,7 @@ NAME = "policy"
 TARGET_MS = 100.0
 TARGET_RATIO = 1.0
 COLUMNS = ("policy", "backbone input", "params M", "train samples/s", "inference ms/chunk", "latency vs ACT")
-H, W = schema.IMAGE_SHAPE[:2]
+H = W = EmmaConfig.image_size  # every policy gets images at EMMA's default backbone resolution
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -188,14 +188,14 @@ def emma_case(config: EmmaConfig, batch_size: int) -> tuple[EmmaPolicy, object, 
 
 
 def backbone_input(image_size: int | None) -> str:
-    """The image size a backbone sees for the 224x224 inputs (EMMA resizes to ``image_size`` rows; None: as given)."""
+    """The image size a backbone sees for the inputs (EMMA resizes them to ``image_size`` rows; None: as given)."""
     return f"{H}x{W}" if image_size is None else f"{image_size}x{round(W * image_size / H)}"
 
 
 def _run(args: argparse.Namespace) -> dict:
     inputs, outputs = emma_features()
     features = {"device": "cpu", "input_features": inputs, "output_features": outputs}
-    config = EmmaConfig(image_size=None, **features)  # the default model at ACT's input resolution
+    config = EmmaConfig(**features)
     preset = EmmaConfig(preset="cpu", **features)
     emma, emma_pre, emma_post, emma_batch = emma_case(config, args.policy_batch_size)
     cpu, cpu_pre, cpu_post, cpu_batch = emma_case(preset, args.policy_batch_size)
@@ -216,7 +216,7 @@ def _run(args: argparse.Namespace) -> dict:
     act_obs = {k: v for k, v in obs.items() if k in act.config.input_features}
     cases = (
         ("ACT (LeRobot, matched params)", None, act, act_pre, act_post, act_batch, act_obs),
-        ("EMMA (default config, image_size=None)", config.image_size, emma, emma_pre, emma_post, emma_batch, obs),
+        ("EMMA (default config)", config.image_size, emma, emma_pre, emma_post, emma_batch, obs),
         ("EMMA CPU preset (preset=cpu, bf16)", preset.image_size, cpu, cpu_pre, cpu_post, cpu_batch, obs),
     )
     rows, latency = [], {}
@@ -242,7 +242,7 @@ def _run(args: argparse.Namespace) -> dict:
         f"{'PASS' if ratio <= TARGET_RATIO else 'MISS'}: EMMA/ACT latency ratio {ratio:.2f} at the same input "
         f"resolution and parameter count (target <= {TARGET_RATIO})",
         f"CPU preset: {cpu_ms:.1f} ms/chunk, {cpu_ms / act_ms:.2f}x ACT at {H}x{W}, {cpu_ms / emma_ms:.2f}x EMMA's "
-        "default config (the preset resizes the 224-px inputs to 64 px itself)",
+        f"default config (the preset resizes the {H}-px inputs to {preset.image_size} px itself)",
         f"chunk_size {config.chunk_size}; ACT dim_feedforward {act.config.dim_feedforward}; "
         f"batch {args.policy_batch_size}; torch threads {torch.get_num_threads()}",
     ]

@@ -187,7 +187,7 @@ def build_data(folder: Path, recipe: Recipe, quiet: bool) -> TrainData:
             roots=[human, robot],
             aggr_root=merged,
         )
-        summary = resize_dataset(merged, "local/bench_cotrain", resized, "local/bench_cotrain_64", recipe.height)
+        summary = resize_dataset(merged, "local/bench_cotrain", resized, f"local/bench_{resized.name}", recipe.height)
     for raw in (raw_human, raw_robot, human, robot):  # only the two training datasets are kept
         shutil.rmtree(raw)
     manifest = {"recipe": asdict(recipe), "frames": summary["frames"], "episodes": summary["episodes"]}
@@ -247,13 +247,11 @@ def train(name: str, dataset: Path, policy_args: tuple[str, ...], args: argparse
     shutil.rmtree(out, ignore_errors=True)
     steps = args.train_steps
     cmd = [str(BIN / "lerobot-train"), "--policy.type=emma", *policy_args]
-    cmd += ["--policy.device=cpu", "--policy.push_to_hub=false", f"--dataset.repo_id=local/{dataset.name}"]
+    cmd += ["--policy.device=cpu", "--policy.push_to_hub=false", f"--dataset.repo_id=local/bench_{dataset.name}"]
     cmd += [f"--dataset.root={dataset}", f"--output_dir={out}", "--num_workers=0", "--wandb.enable=false"]
     cmd += [f"--batch_size={args.train_batch_size}", f"--steps={steps}", f"--log_freq={log_freq(steps)}"]
     cmd += [f"--save_freq={steps}"]
-    start = time.perf_counter()
     output = run_cli(cmd, out.parent / f"{name}.log", args.train_threads)
-    wall = time.perf_counter() - start
     data_s, updt_s = step_times(output, steps)
     timed = (steps - log_freq(steps)) * (data_s + updt_s)
     return {
@@ -261,7 +259,6 @@ def train(name: str, dataset: Path, policy_args: tuple[str, ...], args: argparse
         "updt_s": updt_s,
         "rate": args.train_batch_size / (data_s + updt_s),
         "timed_s": timed,
-        "wall_s": wall,
         "checkpoint": out / "checkpoints" / "last" / "pretrained_model",
     }
 
@@ -376,7 +373,28 @@ def eval_rows(runs: dict[str, dict], args: argparse.Namespace) -> tuple[list[dic
         f"evaluated episode lengths (steps; an untrained policy ends episodes early, e.g. by collision, so per-episode "
         f"reset and video writing weigh more than in a long evaluation): {lengths}"
     )
+    means = [statistics.fmean(r["lengths"]) for _, _, r in results]
+    if max(means) > 2 * min(means):
+        notes.append(
+            "the rows' episodes differ in length by more than 2x: their ratios mix per-step speed with how often "
+            "an episode's reset and video writing are paid"
+        )
     return rows, notes
+
+
+def settings_note(args: argparse.Namespace) -> str:
+    """The CLI settings of the rows and where their commands and logs are."""
+    parts = [
+        f"lerobot-train: --batch_size={args.train_batch_size} --steps={args.train_steps} "
+        f"--log_freq={log_freq(args.train_steps)} --num_workers=0 --policy.device=cpu, first logged interval dropped"
+    ]
+    if not args.train_no_eval:
+        parts.append(
+            f"lerobot-eval: --env.episode_length={args.train_eval_length} --eval.n_episodes={args.train_eval_episodes} "
+            f"--seed={EVAL_SEED}"
+        )
+    parts.append(f"commands and logs in {args.train_data.parent / 'train_runs'}")
+    return "; ".join(parts)
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -394,10 +412,7 @@ def run(args: argparse.Namespace) -> dict:
     notes += [
         f"dataset: {data.episodes} episodes, {data.frames} frames (2 simulated-person + 2 static robot, 30 fps), "
         f"{provenance}",
-        f"lerobot-train: --batch_size={args.train_batch_size} --steps={args.train_steps} "
-        f"--log_freq={log_freq(args.train_steps)} --num_workers=0 --policy.device=cpu, first logged interval dropped; "
-        f"lerobot-eval: --env.episode_length={args.train_eval_length} --eval.n_episodes={args.train_eval_episodes} "
-        f"--seed={EVAL_SEED}; commands and logs in {args.train_data.parent / 'train_runs'}",
+        settings_note(args),
         f"OMP_NUM_THREADS={args.train_threads} per process; machine: {os.cpu_count()} CPUs, load average "
         f"{load[0]:.1f} / {load[1]:.1f} (shared with other jobs: timings are contended)",
     ]

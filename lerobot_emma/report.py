@@ -250,7 +250,7 @@ def plot_image_pair(images: Sequence[tuple[np.ndarray, str]], out: Path, title: 
         ax.set_title(caption, fontsize=8)
         ax.axis("off")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out

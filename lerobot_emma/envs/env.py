@@ -99,14 +99,16 @@ class EmmaEnv(gym.Env):
         fps: int = schema.FPS,
     ):
         super().__init__()
-        self.task: Task = make_task(task, static=static)
-        self.task_name = task
-        self.task_description = self.task.description
+        # ``task`` is the name, as LeRobot's envs have it: lerobot-eval's async envs fetch it from their worker
+        # processes (pickled), which the Task, holding the simulator and its renderer, cannot be.
+        self.task = task
+        self.task_def: Task = make_task(task, static=static)
+        self.task_description = self.task_def.description
         self.render_mode = render_mode
         self.image_shape = (image_size, image_size, 3)
         self.fps = fps
         self._rng = np.random.default_rng()
-        self._layout = self.task.sample_layout(np.random.default_rng(0))
+        self._layout = self.task_def.sample_layout(np.random.default_rng(0))
         model = scene.build_scene_model(self._layout)
         self.sim = EmmaSimulation(model, fps=fps, image_shape=self.image_shape, render=render_cameras)
         self.builder = RobotObservationBuilder()
@@ -134,25 +136,25 @@ class EmmaEnv(gym.Env):
         self._episode_seed = seed
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        self._layout = self.task.sample_layout(self._rng)
+        self._layout = self.task_def.sample_layout(self._rng)
         m, d = self.sim.model, self.sim.data
         self.sim.reset(self._layout.robot, READY_JOINTS)
         apply_layout(m, d, self._layout)
         mujoco.mj_forward(m, d)
-        self.status = self.task.reset(self.sim)
+        self.status = self.task_def.reset(self.sim)
         # Let objects settle on the tables under the servos' hold (not recorded).
         hold = np.concatenate([READY_JOINTS, [0.0, 0.0]])
         for _ in range(5):
             self.sim.apply(hold)
         self.sim.time_step = 0
-        self.status = self.task.reset(self.sim)
+        self.status = self.task_def.reset(self.sim)
         self.builder.reset()
         return self._observation(), self._info()
 
     def step(self, action: np.ndarray):
         was_done = self.status is not None and self.status.done
         self.sim.apply(np.asarray(action, dtype=np.float64))
-        status = self.task.update()
+        status = self.task_def.update()
         terminated = status.done
         if terminated and not was_done:
             logger.info(OUTCOME_LOG, self._episode_seed, status.failure or "success", status.stage)

@@ -654,6 +654,8 @@ class DemoConfig:
     validation_trials: int | None = None
     # learn: override the checkpoints saved per training run (each evaluated on the validation seeds).
     checkpoints: int | None = None
+    # Override the processes of the sim recorder, the converters and the resize tool (learn: 2).
+    workers: int | None = None
     # learn: where the result files go (<task>_learn.md, .json and <task>_learn/ with figures and the checkpoint).
     results_dir: Path = Path("docs/results")
     # Torch device (default: cuda if available, else cpu).
@@ -666,8 +668,8 @@ class DemoConfig:
         if self.scale not in SCALES:
             raise ValueError(f"--scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
         s = self.resolved_scale()
-        if min(s.eval_episodes, s.steps, s.human_episodes, s.robot_episodes, s.eval_episode_length) < 1:
-            raise ValueError("--trials, --steps, --episodes and --eval_episode_length must be >= 1")
+        if min(s.eval_episodes, s.steps, s.human_episodes, s.robot_episodes, s.eval_episode_length, s.workers) < 1:
+            raise ValueError("--trials, --steps, --episodes, --eval_episode_length and --workers must be >= 1")
         if self.scale == LEARN:
             if min(s.checkpoints, s.validation_episodes, s.mobile_episodes) < 1 or s.steps % s.checkpoints:
                 raise ValueError(
@@ -699,6 +701,8 @@ class DemoConfig:
             scale = replace(scale, validation_episodes=self.validation_trials)
         if self.checkpoints is not None:
             scale = replace(scale, checkpoints=self.checkpoints)
+        if self.workers is not None:
+            scale = replace(scale, workers=self.workers)
         return scale
 
 

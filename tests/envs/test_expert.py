@@ -19,10 +19,10 @@ from lerobot_emma.envs.sim import READY_ARM, _subtree_bodies
 
 def _episode(env: EmmaEnv, seed: int, mode: str) -> tuple[dict, np.ndarray, np.ndarray]:
     env.reset(seed=seed)
-    expert = ScriptedExpert(env.task, env.sim, mode)
+    expert = ScriptedExpert(env.task_def, env.sim, mode)
     bases, glass_z = [], []
     info: dict = {}
-    for _ in range(int(env.task.episode_seconds * env.fps)):
+    for _ in range(int(env.task_def.episode_seconds * env.fps)):
         _, _, terminated, _, info = env.step(expert.act())
         bases.append(env.sim.base_pose())
         glass_z.append(env.sim.data.body("wine_glass").xpos[2])

@@ -52,12 +52,12 @@ def test_chassis_collision_fails_current_subtask(physics_env: EmmaEnv, hold_comm
             break
     assert terminated and info["failure"] == "collision" and info["stage"] == "pick_glass"
     assert not info["is_success"]
-    assert physics_env.task.status.info["collision"][1].startswith("table_")  # (robot geom, the table it hit)
+    assert physics_env.task_def.status.info["collision"][1].startswith("table_")  # (robot geom, the table it hit)
 
 
 def test_dropped_glass_fails_navigation_stage(physics_env: EmmaEnv) -> None:
     physics_env.reset(seed=1)
-    expert = ScriptedExpert(physics_env.task, physics_env.sim)
+    expert = ScriptedExpert(physics_env.task_def, physics_env.sim)
     _run_expert_until(physics_env, expert, 1)  # glass picked
     info = _open_grippers_and_wait(physics_env, expert)
     assert info["failure"] == "dropped" and info["stage"] == "reach_person" and info["stages_reached"] == 1
@@ -65,9 +65,9 @@ def test_dropped_glass_fails_navigation_stage(physics_env: EmmaEnv) -> None:
 
 def test_handover_outside_zone_fails(physics_env: EmmaEnv) -> None:
     physics_env.reset(seed=2)
-    expert = ScriptedExpert(physics_env.task, physics_env.sim)
+    expert = ScriptedExpert(physics_env.task_def, physics_env.sim)
     info = _run_expert_until(physics_env, expert, 2)  # at the person, glass still in hand
-    assert physics_env.task.status.info["handover_distance"] > HANDOVER_RADIUS
+    assert physics_env.task_def.status.info["handover_distance"] > HANDOVER_RADIUS
     info = _open_grippers_and_wait(physics_env, expert)
     assert info["failure"] == "dropped" and info["stage"] == "handover" and not info["is_success"]
     assert not physics_env.sim.data.eq_active[physics_env.sim.model.equality("person_takes_glass").id]
@@ -91,7 +91,7 @@ def test_table_service_glass_disturbed_and_dropped_utensils(hold_command: np.nda
         assert terminated and info["failure"] == "glass_disturbed" and info["stage"] == "pick_utensils"
 
         env.reset(seed=1)
-        expert = ScriptedExpert(env.task, env.sim)
+        expert = ScriptedExpert(env.task_def, env.sim)
         _run_expert_until(env, expert, 1)  # utensils picked
         info = _open_grippers_and_wait(env, expert)
         assert info["failure"] == "dropped" and info["stage"] == "place_utensils"

@@ -1,24 +1,43 @@
 """End-to-end demo pipeline (issue 7) at tiny scale, every stage checked with LeRobot's own loaders.
 
-Both tests run the real commands (simulated person, lerobot-record, converters, lerobot-edit-dataset,
-lerobot-train, lerobot-eval) in subprocesses, as ``make demo`` does.
+The slow tests run the real commands (simulated person, lerobot-record or the sim recorder, converters,
+lerobot-edit-dataset, the resize tool, lerobot-train, lerobot-eval) in subprocesses, as ``make demo`` does.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+from itertools import combinations
 from pathlib import Path
 
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_emma import schema
+from lerobot_emma.learn_protocol import CheckpointScore, choose_checkpoint
+from lerobot_emma.policies.emma.configuration_emma import PRESETS
 from lerobot_emma.policies.emma.modeling_emma import EmmaPolicy
 from lerobot_emma.scripts import demo
 
 FIGURES = ("retarget.png", "phases.png", "human_preview.png", "loss.png", "success.png", "eval_frames.png")
 TINY = ["--episodes=1", "--trials=1", "--steps=2", "--eval_episode_length=30", "--episode_seconds=6"]
+# The learn scale at its smallest: the expert drops the glass of static seed 1000 (within 10 s it has not finished)
+# and completes static seed 1001 (9 s) and mobile seed 3000 (22 s), so the success filter keeps one of each.
+LEARN_TINY = [
+    "--scale=learn",
+    "--episodes=1",
+    "--static_episodes=2",
+    "--episode_seconds=10",
+    "--mobile_episode_seconds=24",
+    "--steps=4",
+    "--checkpoints=2",
+    "--validation_trials=1",
+    "--trials=1",
+    "--eval_episode_length=30",
+    "--workers=1",
+]
+LEARN_FIGURES = ("learning_curve.png", "test_success.png", "ego_pair.png", "loss_emma.png", "loss_control.png")
 
 
 def _embodiments(root: Path, repo_id: str) -> set[int]:
@@ -72,8 +91,70 @@ def test_full_protocol_code_path_at_one_trial(tmp_path: Path, monkeypatch: pytes
         assert json.loads((work / f"eval_{variant}" / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
 
 
+@pytest.mark.slow
+def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    results = tmp_path / "results"
+    note = run_demo(monkeypatch, f"--out={tmp_path / 'demo'}", *LEARN_TINY, f"--results_dir={results}")
+    assert note == results / "handover_wine_learn.md"
+    summary = json.loads((results / "handover_wine_learn.json").read_text())
+    seeds = {k: range(v["start"], v["stop"]) for k, v in summary["seeds"].items()}
+    assert seeds == {
+        "human": range(0, 1),
+        "static": range(1000, 1002),
+        "mobile": range(3000, 3001),
+        "validation": range(5000, 5001),
+        "test": range(9000, 9001),
+    }
+    assert all(not set(a) & set(b) for a, b in combinations(seeds.values(), 2))
+    assert summary["demonstrations"]["static"] == {"recorded": 2, "kept": 1, "not_kept": {"1000": "timeout"}}
+    assert summary["demonstrations"]["mobile"]["kept"] == 1
+    work = tmp_path / "demo" / "work_learn"
+    assert _embodiments(work / "cotrain_64", "local/emma_cotrain_64") == {
+        schema.Embodiment.HUMAN,
+        schema.Embodiment.ROBOT,
+    }
+    assert _embodiments(work / "control_64", "local/emma_control_64") == {schema.Embodiment.ROBOT}
+
+    stages = list(demo.stage_names())
+    note_text = note.read_text()
+    for variant in ("emma", "control"):
+        v = summary["variants"][variant]
+        assert [r["step"] for r in v["validation"]] == [2, 4]
+        scores = [CheckpointScore(r["step"], r["successes"], r["trials"], r["mean_stages"]) for r in v["validation"]]
+        assert v["chosen_step"] == choose_checkpoint(scores).step
+        assert [r["stage"] for r in v["test"]["stages"]] == stages
+        assert all(0 <= r["ci_low"] <= r["rate"] <= r["ci_high"] <= 1 and r["trials"] == 1 for r in v["test"]["stages"])
+        assert [e["seed"] for e in v["test"]["episodes"]] == [9000]
+        assert (
+            sum(sum(c.values()) for c in v["test"]["failures_per_stage"].values())
+            == 1 - v["test"]["stages"][-1]["successes"]
+        )
+        assert f"| {variant} | {v['training_data']} | step {v['chosen_step']} |" in note_text
+        assert f"**{variant}** (step {v['chosen_step']})" in note_text
+    wall = summary["wall_time_s"]
+    assert wall["total"] == pytest.approx(wall["data"] + wall["training"] + wall["evaluation"]) and wall["training"] > 0
+    assert summary["command"].startswith("lerobot-emma-demo ") and "--scale=learn" in summary["command"]
+    assert summary["machine"]["cpu_count"] >= 1 and summary["machine"]["platform"]
+    for stage in stages:
+        assert f"| {stage} |" in note_text
+    for figure in LEARN_FIGURES:
+        assert (results / "handover_wine_learn" / figure).stat().st_size > 1000, figure
+        assert f"(handover_wine_learn/{figure})" in note_text
+    policy = EmmaPolicy.from_pretrained(results / "handover_wine_learn" / "pretrained_model")
+    assert policy.config.image_size == PRESETS["cpu"]["image_size"]
+    assert summary["checkpoint"]["step"] == summary["variants"]["emma"]["chosen_step"]
+    assert summary["checkpoint"]["size_mb"] < 50
+
+
 @pytest.mark.parametrize(
-    ("argv", "message"), [(["--scale=huge"], "--scale must be one of tiny, default, full"), (["--steps=0"], ">= 1")]
+    ("argv", "message"),
+    [
+        (["--scale=huge"], "--scale must be one of tiny, default, full"),
+        (["--steps=0"], ">= 1"),
+        (["--scale=learn", "--validation_trials=11"], "at most 10 validation seeds"),
+        (["--scale=learn", "--episodes=1001"], r"human seeds \[0, 1001\) overlap static seeds"),
+        (["--scale=learn", "--steps=10", "--checkpoints=3"], "a multiple of --checkpoints"),
+    ],
 )
 def test_bad_options_are_one_line_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, argv, message) -> None:
     monkeypatch.setattr(sys, "argv", ["lerobot-emma-demo", f"--out={tmp_path / 'demo'}", *argv])

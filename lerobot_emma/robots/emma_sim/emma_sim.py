@@ -106,7 +106,7 @@ class EmmaSim(Robot):
             raise KeyError(f"emma_sim action lacks {missing}; expected keys {schema.ROBOT_COMMAND_NAMES}")
         command = np.array([float(action[k]) for k in schema.ROBOT_COMMAND_NAMES])
         applied = self.env.sim.apply(command)
-        status = self.env.task.update()
+        status = self.env.task_def.update()
         self.obs = self.env._observation()
         self.info = self.env._info()
         if status.done and not self._done_logged:

@@ -73,7 +73,7 @@ class EmmaExpert(Teleoperator):
 
         robot = self._robot()
         if self._expert is None or self._episode != robot.episode_index or self._expert.sim is not robot.env.sim:
-            self._expert = ScriptedExpert(robot.env.task, robot.env.sim, self.config.mode)
+            self._expert = ScriptedExpert(robot.env.task_def, robot.env.sim, self.config.mode)
             self._episode = robot.episode_index
         command = self._expert.act()
         return dict(zip(schema.ROBOT_COMMAND_NAMES, command.tolist(), strict=True))

@@ -1,0 +1,100 @@
+"""The learn scale's rules and parsers on hand-made inputs: seed lists, demonstration filter, checkpoint choice,
+lerobot-eval outcome lines, checkpoint training times and the wall-time split."""
+
+from __future__ import annotations
+
+import pytest
+
+from lerobot_emma.envs.env import OUTCOME_LOG
+from lerobot_emma.learn_protocol import (
+    MOBILE_SEED,
+    STATIC_SEED,
+    TEST_SEED,
+    VALIDATION_SEED,
+    CheckpointScore,
+    SeedPlan,
+    choose_checkpoint,
+    successful_episodes,
+)
+from lerobot_emma.learn_report import time_split
+from lerobot_emma.report import checkpoint_train_seconds, episode_outcomes, failure_counts
+
+STAGES = ("pick_glass", "reach_person", "handover")
+
+
+def test_seed_plan_of_the_learn_scale_is_disjoint_and_starts_at_the_named_seeds() -> None:
+    plan = SeedPlan.for_counts(40, 50, 50, 10, 50)
+    assert plan.static == range(STATIC_SEED, STATIC_SEED + 50) and plan.mobile.start == MOBILE_SEED
+    assert plan.validation == range(VALIDATION_SEED, VALIDATION_SEED + 10) and plan.test == range(TEST_SEED, 9050)
+    assert plan.as_dict()["test"] == {"start": 9000, "stop": 9050, "count": 50}
+    with pytest.raises(ValueError, match=r"mobile seeds \[3000, 5001\) overlap validation seeds"):
+        SeedPlan.for_counts(1, 1, 2001, 1, 1)
+    with pytest.raises(ValueError, match="at most 10 validation seeds"):
+        SeedPlan.for_counts(1, 1, 1, 11, 1)
+
+
+def test_only_completed_demonstrations_are_kept() -> None:
+    outcomes = [
+        {"episode_index": 0, "seed": 1000, "success": False, "failure": "dropped"},
+        {"episode_index": 1, "seed": 1001, "success": True, "failure": ""},
+        {"episode_index": 2, "seed": 1002, "success": True, "failure": ""},
+    ]
+    assert successful_episodes(outcomes) == [1, 2]
+
+
+def test_checkpoint_rule_success_then_stages_then_later_step() -> None:
+    a, b, c = CheckpointScore(2, 3, 10, 2.0), CheckpointScore(4, 3, 10, 2.5), CheckpointScore(6, 3, 10, 2.5)
+    assert choose_checkpoint([a, b, c]) == c
+    assert choose_checkpoint([a, b]) == b
+    assert choose_checkpoint([CheckpointScore(8, 4, 10, 1.0), c]).step == 8
+    with pytest.raises(ValueError, match="different numbers of seeds"):
+        choose_checkpoint([a, CheckpointScore(4, 1, 5, 1.0)])
+
+
+def _eval_info(max_rewards: list[float]) -> dict:
+    return {"per_task": [{"metrics": {"max_rewards": max_rewards}}]}
+
+
+def test_episode_outcomes_join_eval_info_and_the_env_log() -> None:
+    log = "\n".join(
+        [
+            "INFO 2026-01-01 10:00:00 env.py:150 " + OUTCOME_LOG % (5000, "dropped", "reach_person"),
+            "progress\rINFO 2026-01-01 10:00:09 env.py:150 " + OUTCOME_LOG % (5002, "success", "done"),
+            "INFO 2026-01-01 10:00:09 env.py:150 " + OUTCOME_LOG % (None, "collision", "pick_glass"),  # autoreset
+        ]
+    )
+    outcomes = episode_outcomes(_eval_info([1 / 3, 0.0, 1.0]), log, 5000, STAGES)
+    assert [(o["seed"], o["result"], o["stage"]) for o in outcomes] == [
+        (5000, "dropped", "reach_person"),
+        (5001, "timeout", "pick_glass"),
+        (5002, "success", "done"),
+    ]
+    assert failure_counts(outcomes, STAGES) == {
+        "pick_glass": {"timeout": 1},
+        "reach_person": {"dropped": 1},
+        "handover": {},
+    }
+    with pytest.raises(ValueError, match="outside 5000..5002"):
+        episode_outcomes(_eval_info([0.0, 0.0, 0.0]), OUTCOME_LOG % (9000, "dropped", "pick_glass"), 5000, STAGES)
+    with pytest.raises(ValueError, match="seed 5001: the log says 'timeout' but eval_info.json has 3 stages"):
+        episode_outcomes(_eval_info([0.0, 1.0]), "", 5000, STAGES)
+
+
+def test_checkpoint_training_times_add_up_over_a_resumed_run() -> None:
+    first = (
+        "INFO 2026-01-01 10:00:00 ain.py:600 Start offline training on a fixed dataset\n"
+        "INFO 2026-01-01 10:01:40 ain.py:688 Checkpoint policy after step 100\n"
+        "INFO 2026-01-01 10:02:00 ain.py:640 step:110 loss:0.5\n"  # killed here: steps 101-110 are redone
+    )
+    resumed = (
+        "INFO 2026-01-01 11:00:00 ain.py:600 Start offline training on a fixed dataset\n"
+        "INFO 2026-01-01 11:01:30 ain.py:688 Checkpoint policy after step 200\n"
+    )
+    assert checkpoint_train_seconds([first, resumed]) == {100: 100.0, 200: 190.0}
+
+
+def test_time_split_by_stage_title() -> None:
+    timings = {"record x": 1.0, "convert y": 2.0, "merge": 3.0, "resize z": 4.0, "train a": 10.0, "validate a": 5.0}
+    assert time_split({**timings, "test a": 6.0}) == {"data": 10.0, "training": 10.0, "evaluation": 11.0, "total": 31.0}
+    with pytest.raises(ValueError, match="no part of the wall-time split"):
+        time_split({"report": 1.0})
