@@ -19,6 +19,7 @@ def test_distribution_is_discovered_by_lerobot() -> None:
         "lerobot-emma-convert-robot",
         "lerobot-emma-record-human",
         "lerobot-emma-record-sim",
+        "lerobot-emma-resize-dataset",
         "lerobot-emma-demo",
     }
     for name, entry_point in scripts.items():
