@@ -49,7 +49,7 @@ class VariantResult:
 
     name: str
     training_data: str  # what it was trained on, in words
-    train_flags: tuple[str, ...]  # the lerobot-train flags that differ between runs (preset, steps, ...)
+    train_flags: tuple[str, ...]  # the lerobot-train flags every run of the scale shares (preset, steps, ...)
     train_logs: list[str]  # lerobot-train's output, one text per (resumed) run
     train_seconds: dict[int, float]  # step -> training wall time at that checkpoint
     validation: dict[int, list[dict]]  # step -> report.episode_outcomes on the validation seeds
@@ -68,6 +68,7 @@ class LearnRun:
     task: str
     stage_names: tuple[str, ...]
     eval_episode_length: int
+    task_time_limit_s: float  # the task's own trial limit (envs/tasks.py)
     fps: int
     scale: dict
     seeds: SeedPlan
@@ -107,7 +108,7 @@ def time_split(timings: Mapping[str, float]) -> dict[str, float]:
     return split
 
 
-def ego_pair(human_root: Path, human_repo_id: str, task: str, seed: int, out: Path) -> dict:
+def ego_pair(human_root: Path, human_repo_id: str, task: str, seed: int, image_size: int, out: Path) -> dict:
     """Issue item (d): the human's ego image (converted dataset, frame 0) beside the robot's at evaluation.
 
     The robot's image is the first observation ``lerobot-eval`` gives the policy on ``seed`` (``EmmaEnv`` reset at
@@ -124,7 +125,7 @@ def ego_pair(human_root: Path, human_repo_id: str, task: str, seed: int, out: Pa
     frame = human[0]
     human_image = (frame[schema.OBS_IMAGE_EGO].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
     heights, pitches = ego_framing(np.asarray(human.hf_dataset[schema.OBS_CAMERA_POSE], dtype=np.float64))
-    env = EmmaEnv(task)
+    env = EmmaEnv(task, image_size=image_size)
     try:
         obs, _ = env.reset(seed=seed)
         robot_fov = float(env.sim.model.cam_fovy[env.sim.model.camera("ego").id])
@@ -146,6 +147,7 @@ def ego_pair(human_root: Path, human_repo_id: str, task: str, seed: int, out: Pa
             "pitch_deg": robot_pitch,
             "fovy_deg": robot_fov,
             "image": f"EmmaEnv({task!r}) reset on test seed {seed}: the first image lerobot-eval gives the policy",
+            "image_size": image_size,
         },
     }
     h0, p0 = (float(v[0]) for v in ego_framing(np.asarray(frame[schema.OBS_CAMERA_POSE])))
@@ -238,6 +240,7 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
         "evaluation": {
             "episode_length_steps": run.eval_episode_length,
             "episode_s": run.eval_episode_length / run.fps,
+            "task_time_limit_s": run.task_time_limit_s,
             "flags": f"--env.type=emma --env.task={run.task} --env.episode_length={run.eval_episode_length} "
             "--eval.batch_size=1",
         },
@@ -330,8 +333,9 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         f"Training: `lerobot-train --policy.type=emma {' '.join(variants[ref]['train_flags'])}` on the 64-px copy "
         "of the merged dataset (`lerobot-emma-resize-dataset`), every checkpoint kept. Evaluation: "
         f"`lerobot-eval {ev['flags']}` ({ev['episode_length_steps']} control steps = {ev['episode_s']:.0f} s per "
-        f"trial). Checkpoint choice, on the validation seeds only: {summary['checkpoint_rule']}; the chosen "
-        "checkpoint is evaluated once on the test seeds.",
+        f"trial, within the task's {ev['task_time_limit_s']:.0f} s limit: a shorter trial can only lower success). "
+        f"Checkpoint choice, on the validation seeds only: {summary['checkpoint_rule']}; the chosen checkpoint is "
+        "evaluated once on the test seeds.",
         "",
         "## Learning curve (validation seeds)",
         "",

@@ -46,6 +46,7 @@ from lerobot_emma import schema
 from lerobot_emma.aria import AriaRecording, read_closed_loop_trajectory, read_wrist_and_palm_poses
 from lerobot_emma.aria.align import palms_in_world
 from lerobot_emma.datasets.ego import ego_camera_poses
+from lerobot_emma.envs.tasks import make_task
 from lerobot_emma.geometry import ground_project
 from lerobot_emma.learn_protocol import TEST_SEEDS, CheckpointScore, SeedPlan, choose_checkpoint, successful_episodes
 from lerobot_emma.learn_report import LearnRun, VariantResult, ego_pair, write_learn_results
@@ -91,6 +92,7 @@ class Scale:
     checkpoints: int = 1  # checkpoints saved per training run (learn: each one evaluated on the validation seeds)
     validation_episodes: int = 0  # learn: validation seeds per checkpoint
     workers: int = 1  # processes of the sim recorder, the converters and the resize tool
+    image_size: int = schema.IMAGE_SHAPE[0]  # camera resolution of the recordings, datasets and evaluation env
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
@@ -152,7 +154,7 @@ class Pipeline:
     def record_human(self, seed: int = 0) -> Path:
         folder = self.work / "raw_human"
         cmd = [str(BIN / "lerobot-emma-record-human"), f"--task={TASK}", f"--episodes={self.scale.human_episodes}"]
-        cmd += [f"--seed={seed}", f"--out={folder}"]
+        cmd += [f"--seed={seed}", f"--out={folder}", f"--sim.image_size={self.scale.image_size}"]
         self.run("record simulated-person Aria recordings", cmd, folder / "episodes.json")
         return folder
 
@@ -164,6 +166,7 @@ class Pipeline:
             f"--robot.task={TASK}",
             f"--robot.static={str(mode == 'static').lower()}",
             f"--robot.seed={seed}",
+            f"--robot.image_size={self.scale.image_size}",
             f"--robot.episode_time_s={episode_s}",
             "--robot.reset_time_s=0",
             "--teleop.type=emma_expert",
@@ -192,6 +195,7 @@ class Pipeline:
             f"--robot.task={TASK}",
             f"--robot.static={str(mode == 'static').lower()}",
             f"--robot.seed={seed}",
+            f"--robot.image_size={self.scale.image_size}",
             "--teleop.type=emma_expert",
             f"--teleop.mode={mode}",
             f"--dataset.repo_id=local/emma_sim_{mode}",
@@ -209,6 +213,10 @@ class Pipeline:
         return root
 
     # -- stage 2: conversion -----------------------------------------------------------------------------
+    def image_flags(self) -> list[str]:
+        """The converters' output resolution: the scale's camera resolution."""
+        return [f"--convert.image_height={self.scale.image_size}", f"--convert.image_width={self.scale.image_size}"]
+
     def convert_human(self, raw: Path, retarget: bool = True) -> Path:
         name = "human" if retarget else "human_no_retarget"
         out = self.work / name
@@ -216,6 +224,7 @@ class Pipeline:
         cmd += [
             f"--repo_id=local/emma_{name}",
             f"--convert.task={TASK_TEXT}",
+            *self.image_flags(),
             f"--preview={self.out / name}_preview.png",
             f"--num_workers={self.workers}",
         ]
@@ -230,6 +239,7 @@ class Pipeline:
         cmd = [str(BIN / "lerobot-emma-convert-robot"), f"--lerobot_root={raw}"]
         cmd += [f"--lerobot_repo_id=local/emma_sim_{raw.name.removeprefix('raw_robot_')}"]
         cmd += [f"--output={out}", f"--repo_id=local/emma_{out.name}", f"--convert.task={TASK_TEXT}"]
+        cmd += self.image_flags()
         cmd += [f"--num_workers={self.workers}"]
         title = f"convert {raw.name.removeprefix('raw_')} episodes"
         if episode_indices is not None:
@@ -340,6 +350,7 @@ class Pipeline:
             *extra,
             "--env.type=emma",
             f"--env.task={TASK}",
+            f"--env.image_size={s.image_size}",
             f"--env.episode_length={s.eval_episode_length}",
             f"--eval.n_episodes={episodes or s.eval_episodes}",
             "--eval.batch_size=1",
@@ -397,8 +408,6 @@ def human_figures(recording_dir: Path, out: Path) -> dict:
 
 
 def stage_names() -> tuple[str, ...]:
-    from lerobot_emma.envs.tasks import make_task
-
     return make_task(TASK).stages
 
 
@@ -509,7 +518,8 @@ def run_pipeline(out: Path, scale_name: str, scale: Scale, device: str) -> Path:
     print(f"[{pipe.step + 1}] report", flush=True)
     episode = sorted(p for p in raw_human.glob("episode_*") if p.is_dir())[0]
     human_summary = human_figures(episode, out)
-    loss_png = plot_losses(parse_train_log((pipe.work / "train_emma.log").read_text()), out / "loss.png")
+    train_log = "\n".join(path.read_text() for path in pipe.train_log_paths("emma"))
+    loss_png = plot_losses(parse_train_log(train_log), out / "loss.png")
     videos = sorted((evals["emma"] / "videos").rglob("*.mp4"))
     frames = video_frames(videos[0], out / "eval_frames.png") if videos else None
     report = write_report(out, scale_name, human_summary, real, loss_png, evals, frames, pipe.timings)
@@ -601,21 +611,22 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     cotrain = pipe.resize(pipe.merge("cotrain", [human, robot["static"]]), height)
     control = pipe.resize(pipe.merge("control", [robot["static"], robot["mobile"]]), height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
-    variants = [
-        learn_variant(pipe, "emma", cotrain, f"{n['human']} human + {n['static']} static robot demos", seeds),
-        learn_variant(pipe, "control", control, f"{n['static']} static + {n['mobile']} mobile robot demos", seeds),
-    ]
+    data = {
+        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos"),
+        "control": (control, f"{n['static']} static + {n['mobile']} mobile robot demos"),
+    }
+    variants = [learn_variant(pipe, name, *data[name], seeds) for name in scale.variants]
     print(f"[{pipe.step + 1}] result files into {results_dir}", flush=True)
     (results_dir / RESULT_NAME).mkdir(parents=True, exist_ok=True)
-    ego = ego_pair(
-        human, f"local/emma_{human.name}", TASK, seeds.test.start, results_dir / RESULT_NAME / "ego_pair.png"
-    )
+    ego_png = results_dir / RESULT_NAME / "ego_pair.png"
+    ego = ego_pair(human, f"local/emma_{human.name}", TASK, seeds.test.start, scale.image_size, ego_png)
     run = LearnRun(
         command=command,
         device=device,
         task=TASK,
         stage_names=stage_names(),
         eval_episode_length=scale.eval_episode_length,
+        task_time_limit_s=make_task(TASK).episode_seconds,
         fps=schema.FPS,
         scale=asdict(scale),
         seeds=seeds,
@@ -654,6 +665,8 @@ class DemoConfig:
     validation_trials: int | None = None
     # learn: override the checkpoints saved per training run (each evaluated on the validation seeds).
     checkpoints: int | None = None
+    # Override the camera resolution of the recordings, converted datasets and evaluation env (default 224).
+    image_size: int | None = None
     # Override the processes of the sim recorder, the converters and the resize tool (learn: 2).
     workers: int | None = None
     # learn: where the result files go (<task>_learn.md, .json and <task>_learn/ with figures and the checkpoint).
@@ -703,6 +716,8 @@ class DemoConfig:
             scale = replace(scale, checkpoints=self.checkpoints)
         if self.workers is not None:
             scale = replace(scale, workers=self.workers)
+        if self.image_size is not None:
+            scale = replace(scale, image_size=self.image_size)
         return scale
 
 

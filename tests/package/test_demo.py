@@ -23,19 +23,21 @@ from lerobot_emma.scripts import demo
 FIGURES = ("retarget.png", "phases.png", "human_preview.png", "loss.png", "success.png", "eval_frames.png")
 TINY = ["--episodes=1", "--trials=1", "--steps=2", "--eval_episode_length=30", "--episode_seconds=6"]
 # The learn scale at its smallest: the expert drops the glass of static seed 1000 (within 10 s it has not finished)
-# and completes static seed 1001 (9 s) and mobile seed 3000 (22 s), so the success filter keeps one of each.
+# and completes static seed 1001 (9 s) and mobile seed 3000 (22 s), so the success filter keeps one of each. Cameras
+# at 64 px and one process per stage keep it to a few minutes.
 LEARN_TINY = [
     "--scale=learn",
     "--episodes=1",
     "--static_episodes=2",
     "--episode_seconds=10",
     "--mobile_episode_seconds=24",
-    "--steps=4",
+    "--steps=2",
     "--checkpoints=2",
     "--validation_trials=1",
     "--trials=1",
     "--eval_episode_length=30",
     "--workers=1",
+    "--image_size=64",
 ]
 LEARN_FIGURES = ("learning_curve.png", "test_success.png", "ego_pair.png", "loss_emma.png", "loss_control.png")
 
@@ -119,7 +121,7 @@ def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pyte
     note_text = note.read_text()
     for variant in ("emma", "control"):
         v = summary["variants"][variant]
-        assert [r["step"] for r in v["validation"]] == [2, 4]
+        assert [r["step"] for r in v["validation"]] == [1, 2]
         scores = [CheckpointScore(r["step"], r["successes"], r["trials"], r["mean_stages"]) for r in v["validation"]]
         assert v["chosen_step"] == choose_checkpoint(scores).step
         assert [r["stage"] for r in v["test"]["stages"]] == stages

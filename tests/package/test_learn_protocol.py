@@ -3,6 +3,9 @@ lerobot-eval outcome lines, checkpoint training times and the wall-time split.""
 
 from __future__ import annotations
 
+import logging
+from pathlib import Path
+
 import pytest
 
 from lerobot_emma.envs.env import OUTCOME_LOG
@@ -98,3 +101,52 @@ def test_time_split_by_stage_title() -> None:
     assert time_split({**timings, "test a": 6.0}) == {"data": 10.0, "training": 10.0, "evaluation": 11.0, "total": 31.0}
     with pytest.raises(ValueError, match="no part of the wall-time split"):
         time_split({"report": 1.0})
+
+
+def test_the_env_logs_how_an_episode_ended_once(caplog: pytest.LogCaptureFixture) -> None:
+    """The expert completes static seed 1001: one outcome line with that seed, none for the steps after the end."""
+    from lerobot_emma.envs.env import EmmaEnv
+    from lerobot_emma.envs.expert import ScriptedExpert
+
+    env = EmmaEnv("handover_wine", static=True, render_cameras=False)
+    try:
+        env.reset(seed=1001)
+        expert = ScriptedExpert(env.task_def, env.sim, "static")
+        with caplog.at_level(logging.INFO, logger="lerobot_emma.envs.env"):
+            for _ in range(20 * env.fps):
+                *_, terminated, _, info = env.step(expert.act())
+                if terminated:
+                    break
+            env.step(expert.act())  # after the end: no second line
+    finally:
+        env.close()
+    assert info["is_success"]
+    assert caplog.messages == [OUTCOME_LOG % (1001, "success", "done")]
+
+
+def test_the_sim_recorder_writes_each_episodes_outcome(tmp_path: Path) -> None:
+    from lerobot.configs.dataset import DatasetRecordConfig
+
+    from lerobot_emma.recording.sim_recorder import SimRecordConfig, read_outcomes, record_sim
+    from lerobot_emma.robots.emma_sim import EmmaSimConfig
+    from lerobot_emma.teleoperators.emma_expert import EmmaExpertConfig
+
+    cfg = SimRecordConfig(
+        robot=EmmaSimConfig(static=True, image_size=32, seed=1000, calibration_dir=tmp_path / "calibration"),
+        teleop=EmmaExpertConfig(mode="static"),
+        dataset=DatasetRecordConfig(
+            repo_id="local/x",
+            root=tmp_path / "ds",
+            num_episodes=1,
+            episode_time_s=0.2,
+            push_to_hub=False,
+            no_stamp=True,
+            streaming_encoding=True,
+        ),
+        num_workers=1,
+    )
+    summary = record_sim(cfg)
+    expected = [{"episode_index": 0, "seed": 1000, "success": False, "stages_reached": 0, "failure": "timeout"}]
+    assert read_outcomes(tmp_path / "ds") == list(summary.outcomes) == expected and summary.successes == 0
+    with pytest.raises(FileNotFoundError, match="no episode outcomes"):
+        read_outcomes(tmp_path)
