@@ -158,17 +158,14 @@ class Pipeline:
         self.run("record simulated-person Aria recordings", cmd, folder / "episodes.json")
         return folder
 
-    def record_robot(self, mode: str, episodes: int, episode_s: float, *, seed: int) -> Path:
-        root = self.work / f"raw_robot_{mode}"
-        cmd = [
-            str(BIN / "lerobot-record"),
+    def _robot_flags(self, mode: str, episodes: int, episode_s: float, seed: int, root: Path) -> list[str]:
+        """The ``--robot.*``, ``--teleop.*`` and ``--dataset.*`` flags both robot recorders take."""
+        return [
             "--robot.type=emma_sim",
             f"--robot.task={TASK}",
             f"--robot.static={str(mode == 'static').lower()}",
             f"--robot.seed={seed}",
             f"--robot.image_size={self.scale.image_size}",
-            f"--robot.episode_time_s={episode_s}",
-            "--robot.reset_time_s=0",
             "--teleop.type=emma_expert",
             f"--teleop.mode={mode}",
             f"--dataset.repo_id=local/emma_sim_{mode}",
@@ -178,6 +175,15 @@ class Pipeline:
             f"--dataset.episode_time_s={episode_s}",
             "--dataset.reset_time_s=0",
             "--dataset.push_to_hub=false",
+        ]
+
+    def record_robot(self, mode: str, episodes: int, episode_s: float, *, seed: int) -> Path:
+        root = self.work / f"raw_robot_{mode}"
+        cmd = [
+            str(BIN / "lerobot-record"),
+            *self._robot_flags(mode, episodes, episode_s, seed, root),
+            f"--robot.episode_time_s={episode_s}",
+            "--robot.reset_time_s=0",
             "--display_data=false",
             "--play_sounds=false",
         ]
@@ -191,20 +197,7 @@ class Pipeline:
             sys.executable,
             "-m",
             "lerobot_emma.scripts.record_sim",
-            "--robot.type=emma_sim",
-            f"--robot.task={TASK}",
-            f"--robot.static={str(mode == 'static').lower()}",
-            f"--robot.seed={seed}",
-            f"--robot.image_size={self.scale.image_size}",
-            "--teleop.type=emma_expert",
-            f"--teleop.mode={mode}",
-            f"--dataset.repo_id=local/emma_sim_{mode}",
-            f"--dataset.root={root}",
-            f"--dataset.num_episodes={episodes}",
-            f"--dataset.single_task={TASK_TEXT}",
-            f"--dataset.episode_time_s={episode_s}",
-            "--dataset.reset_time_s=0",
-            "--dataset.push_to_hub=false",
+            *self._robot_flags(mode, episodes, episode_s, seed, root),
             "--dataset.no_stamp=true",
             "--dataset.streaming_encoding=true",
             f"--num_workers={self.workers}",
