@@ -36,7 +36,6 @@ import multiprocessing.connection
 import os
 import shutil
 import time
-import uuid
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -55,7 +54,7 @@ from lerobot.teleoperators.config import TeleoperatorConfig
 from lerobot.utils.constants import ACTION, HF_LEROBOT_HOME, OBS_STR
 from lerobot.utils.feature_utils import build_dataset_frame, combine_feature_dicts
 
-from lerobot_emma.datasets.writer import STAGING_MARK, clean_stale_staging
+from lerobot_emma.datasets.writer import new_staging_dir
 from lerobot_emma.robots.emma_sim import EmmaSim, EmmaSimConfig
 from lerobot_emma.teleoperators.emma_expert import EmmaExpert, EmmaExpertConfig
 
@@ -303,10 +302,7 @@ def record_sim(cfg: SimRecordConfig) -> RecordingSummary:
     root = root.expanduser().resolve()
     if root.exists():
         raise FileExistsError(f"{root} already exists: the sim recorder writes a new dataset (pick another root)")
-    root.parent.mkdir(parents=True, exist_ok=True)
-    clean_stale_staging(root)
-    staging = root.parent / f".{root.name}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    staging.mkdir()
+    staging = new_staging_dir(root)
     try:
         blocks = split_episodes(dataset.num_episodes, cfg.num_workers)
         parts = [staging / f"part_{w:03d}" for w in range(len(blocks))]
