@@ -75,6 +75,7 @@ class LearnRun:
     demonstrations: dict[str, dict]  # source -> recorded, kept, failed seeds with reasons
     variants: list[VariantResult]
     timings: dict[str, float]  # stage title -> seconds
+    concurrent_variants: bool = False  # variants trained and evaluated at the same time (their stages overlap)
     ego: dict = field(default_factory=dict)  # ego_pair's numbers
 
 
@@ -96,15 +97,26 @@ def machine() -> dict:
     }
 
 
-def time_split(timings: Mapping[str, float]) -> dict[str, float]:
-    """Seconds of data, training and evaluation stages (by title prefix, :data:`TIME_SPLIT`) and their total."""
+def time_split(timings: Mapping[str, float], concurrent_variants: Sequence[str] = ()) -> dict[str, float]:
+    """Seconds of data, training and evaluation stages (by title prefix, :data:`TIME_SPLIT`) and the wall total.
+
+    With ``concurrent_variants`` (names that appear as the second word of their stages' titles) the variants' stages
+    ran side by side: the total is the data stages plus the longest variant, not the sum.
+    """
     split = {part: 0.0 for part in TIME_SPLIT}
+    per_variant = dict.fromkeys(concurrent_variants, 0.0)
     for title, seconds in timings.items():
         part = next((p for p, prefixes in TIME_SPLIT.items() if title.startswith(prefixes)), None)
         if part is None:
             raise ValueError(f"stage {title!r} is in no part of the wall-time split {TIME_SPLIT}")
         split[part] += seconds
-    split["total"] = sum(split.values())
+        words = title.split()
+        if part != "data" and len(words) > 1 and words[1] in per_variant:
+            per_variant[words[1]] += seconds
+    total = sum(split.values())
+    if per_variant:
+        total = split["data"] + max(per_variant.values())
+    split["total"] = total
     return split
 
 
@@ -266,7 +278,11 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
             for v in run.variants
         },
         "comparison": comparison_rows(final, reference.name),
-        "wall_time_s": {**time_split(run.timings), "stages": run.timings},
+        "wall_time_s": {
+            **time_split(run.timings, [v.name for v in run.variants] if run.concurrent_variants else ()),
+            "concurrent_variants": run.concurrent_variants,
+            "stages": run.timings,
+        },
         "ego_framing": run.ego,
         "checkpoint": {"path": f"{name}/pretrained_model", "step": reference.chosen.step, "size_mb": size_mb},
         "figures": sorted(p.name for p in figures.glob("*.png")),
@@ -292,7 +308,12 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         "",
         f"Machine: {m['platform']}, {m['cpu']}, {m['cpu_count']} CPUs (device `{summary['device']}`), Python "
         f"{m['python']}, torch {m['torch']}. Wall time {wall['total'] / 3600:.2f} h: data {wall['data'] / 60:.0f} min, "
-        f"training {wall['training'] / 60:.0f} min, evaluation {wall['evaluation'] / 60:.0f} min.",
+        f"training {wall['training'] / 60:.0f} min, evaluation {wall['evaluation'] / 60:.0f} min"
+        + (
+            " (the configurations trained and evaluated side by side, one core each: their minutes overlap)."
+            if wall.get("concurrent_variants")
+            else "."
+        ),
         "",
         "## Result on the test seeds",
         "",

@@ -1,12 +1,13 @@
 """Schema episodes -> one LeRobotDataset v3: parallel workers, atomic output, optional hub push.
 
 Each input (a recording folder, an HDF5 episode, an episode of a recorded dataset) is a :class:`Job`.
-Workers (``num_workers`` processes) each convert one job into its own single-episode LeRobotDataset
+Workers (``num_workers`` processes) each convert one run of consecutive jobs into its own LeRobotDataset
 under a hidden staging folder beside the output; LeRobot's ``aggregate_datasets`` (what
-``lerobot-edit-dataset --operation.type=merge`` runs) then joins the parts in input order, so the result
-does not depend on the number of workers. Only a complete dataset is renamed into place: an interrupted
-run (even ``kill -9``) leaves the previous dataset, or nothing, at the output path, plus a staging folder
-that the next run removes.
+``lerobot-edit-dataset --operation.type=merge`` runs) then joins the parts in input order, so the episodes
+do not depend on the number of workers. One part per worker, not per job: the merge rewrites the growing
+output's parquet files once per part (60 one-episode parts of a 64-px image dataset: 15 minutes).
+Only a complete dataset is renamed into place: an interrupted run (even ``kill -9``) leaves the previous
+dataset, or nothing, at the output path, plus a staging folder that the next run removes.
 
 Videos are encoded while frames are produced (LeRobot's streaming-encoder interface with the
 back-pressure and sampled statistics of :mod:`lerobot_emma.datasets.encoder`), so no frame is dropped.
@@ -21,8 +22,8 @@ import logging
 import os
 import shutil
 import uuid
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_all_start_methods, get_context
 from pathlib import Path
@@ -124,22 +125,59 @@ def write_episode_dataset(episodes: Sequence[Episode], root: Path, repo_id: str,
     return total
 
 
-def _convert_part(job: Job, root: Path, repo_id: str, options: WriteOptions) -> tuple[int, dict]:
-    """Worker: one job -> one single-episode dataset at ``root``."""
+def _convert_part(
+    jobs: Sequence[Job], root: Path, repo_id: str, options: WriteOptions, tick: Callable[[], Any] | None = None
+) -> list[tuple[int, dict]]:
+    """Consecutive jobs -> one dataset at ``root`` (an episode each, in order); (frames, info) per job.
+
+    ``tick`` is called after each episode is saved (progress).
+    """
+    results: list[tuple[int, dict]] = []
+    current: list[Job] = []
+
+    def episodes() -> Iterator[Episode]:
+        for job in jobs:
+            current[:] = [job]
+            episode = job.build(*job.args)
+            if episode.info.get("fps", options.fps) != options.fps:
+                raise ConversionError(
+                    f"{episode.source}: converted at {episode.info['fps']} fps but the dataset is {options.fps} fps"
+                )
+            results.append((episode.num_frames, episode.info))
+            yield episode
+            if tick is not None:
+                tick()
+
     try:
-        episode = job.build(*job.args)
-        if episode.info.get("fps", options.fps) != options.fps:
-            raise ConversionError(
-                f"{episode.source}: converted at {episode.info['fps']} fps but the dataset is {options.fps} fps"
-            )
-        return write_episode_dataset([episode], root, repo_id, options), episode.info
+        write_episode_dataset(episodes(), root, repo_id, options)
     except ConversionError:
         raise
     except Exception as exc:
+        label = current[0].label if current else str(root)
         message = str(exc)
-        if job.label not in message:
-            message = f"{job.label}: {message}"
+        if label not in message:
+            message = f"{label}: {message}"
         raise ConversionError(f"{type(exc).__name__}: {message}") from exc
+    return results
+
+
+_progress_queue = None  # a worker's queue to the parent's progress bar (set by _init_worker)
+
+
+def _init_worker(queue) -> None:  # noqa: ANN001
+    global _progress_queue
+    _progress_queue = queue
+
+
+def _convert_part_in_worker(jobs: Sequence[Job], root: Path, repo_id: str, options: WriteOptions):
+    return _convert_part(jobs, root, repo_id, options, tick=lambda: _progress_queue.put(1))
+
+
+def split_consecutive(n: int, parts: int) -> list[range]:
+    """``range(n)`` in ``min(n, parts)`` consecutive runs whose lengths differ by at most one."""
+    parts = max(1, min(n, parts))
+    bounds = [round(i * n / parts) for i in range(parts + 1)]
+    return [range(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 def _worker_context(jobs: Sequence[Job]):
@@ -205,22 +243,31 @@ def convert_jobs(
         raise ConversionError(f"{output}: output already exists (pass --overwrite=true to replace it)")
     staging = new_staging_dir(output)
     try:
-        parts = [staging / "parts" / f"{i:05d}" for i in range(len(jobs))]
+        runs = split_consecutive(len(jobs), num_workers)
+        parts = [staging / "parts" / f"{i:05d}" for i in range(len(runs))]
         (staging / "parts").mkdir()
-        infos: list[dict] = [{}] * len(jobs)
-        frames = [0] * len(jobs)
+        results: list[list[tuple[int, dict]]] = [[] for _ in runs]
         bar = tqdm(total=len(jobs), desc="episodes", unit="ep", disable=not progress)
-        if num_workers <= 1:
-            for i, job in enumerate(jobs):
-                frames[i], infos[i] = _convert_part(job, parts[i], repo_id, options)
-                bar.update(1)
+        if len(runs) == 1:
+            results[0] = _convert_part(jobs, parts[0], repo_id, options, tick=lambda: bar.update(1))
         else:
-            with ProcessPoolExecutor(max_workers=num_workers, mp_context=_worker_context(jobs)) as pool:
-                futures = {pool.submit(_convert_part, job, parts[i], repo_id, options): i for i, job in enumerate(jobs)}
-                for future in as_completed(futures):
-                    i = futures[future]
-                    frames[i], infos[i] = future.result()
-                    bar.update(1)
+            context = _worker_context(jobs)
+            queue = context.Queue()
+            with ProcessPoolExecutor(
+                max_workers=len(runs), mp_context=context, initializer=_init_worker, initargs=(queue,)
+            ) as pool:
+                futures = {
+                    pool.submit(_convert_part_in_worker, [jobs[j] for j in run], parts[i], repo_id, options): i
+                    for i, run in enumerate(runs)
+                }
+                pending = set(futures)
+                while pending:
+                    finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                    while not queue.empty():
+                        bar.update(queue.get())
+                    for future in finished:
+                        results[futures[future]] = future.result()
+            bar.update(len(jobs) - bar.n)  # ticks still in the queue
         bar.close()
         final = staging / "dataset"
         if len(parts) == 1:
@@ -235,7 +282,13 @@ def convert_jobs(
         final.rename(output)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    return {"output": str(output), "episodes": len(jobs), "frames": int(sum(frames)), "episode_info": infos}
+    flat = [item for run in results for item in run]
+    return {
+        "output": str(output),
+        "episodes": len(jobs),
+        "frames": int(sum(frames for frames, _ in flat)),
+        "episode_info": [info for _, info in flat],
+    }
 
 
 def push_to_hub(output: str | Path, repo_id: str, private: bool = False) -> None:

@@ -37,7 +37,9 @@ class RigGeometry:
     left_mount: ArmMount = field(default_factory=lambda: ArmMount((0.2, 0.3, 1.15)))
     right_mount: ArmMount = field(default_factory=lambda: ArmMount((0.2, -0.3, 1.15)))
     ego_pos: tuple[float, float, float] = (0.1, 0.0, 1.6)  # adult eye height
-    ego_tilt_deg: float = 45.0
+    # Mounted to emulate an adult's hand-eye configuration (paper Sec. III): the simulated person's median head
+    # pitch while manipulating is 35.5 deg (20 deg while walking); 45 deg framed the scene unlike the human data.
+    ego_tilt_deg: float = 35.0
     ego_fovy_deg: float = 90.0
 
 

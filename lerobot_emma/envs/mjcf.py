@@ -32,7 +32,7 @@ hand-eye geometry shared with ``lerobot_emma.embodiment.rig``)
       right of the centre line, 0.2 m ahead of the base origin; at home the grippers reach ~0.72 m,
       table height, 0.74 m ahead.
     * Cameras: ``ego`` (Aria head camera) at 1.6 m, 0.1 m ahead of the base origin, looking forward,
-      tilted 45 deg down, fovy 90 deg; ``wrist_left`` / ``wrist_right`` (D405-like, fovy 58 deg) on each
+      tilted 35 deg down, fovy 90 deg; ``wrist_left`` / ``wrist_right`` (D405-like, fovy 58 deg) on each
       ``gripper_link`` (after wrist_rotate), 7 cm above the approach axis, tilted 45 deg toward the
       fingertips.
     * Collisions: robot geoms collide with the world (contype 2, conaffinity 1) but not with each other;

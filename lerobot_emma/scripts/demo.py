@@ -32,7 +32,9 @@ import shlex
 import shutil
 import subprocess
 import sys
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -103,8 +105,10 @@ SCALES = {
         50, 50, 50, 20.0, 40.0, 30_000, 32, 50, 3600, (), ("emma", "mobile_aloha", "no_retarget", "no_phase")
     ),
     # eval_episodes: the test seeds; "control": trained on static + mobile robot data, no human data.
+    # Cameras at the CPU preset's 64 px from the start: rendering three 224-px cameras was the recorder's and the
+    # evaluation's largest cost, and the policy resizes to 64 px anyway.
     "learn": Scale(
-        40, 50, 50, 20.0, 40.0, 12_000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control"), 6, 10, 2
+        40, 50, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control"), 3, 5, 2, 64
     ),
 }
 LEARN = "learn"
@@ -112,7 +116,11 @@ RESULT_NAME = f"{TASK}_learn"  # docs/results/<RESULT_NAME>.md / .json / <RESULT
 
 
 class Pipeline:
-    """Runs the stages in ``work``; a stage whose output exists is reused."""
+    """Runs the stages in ``work``; a stage whose output exists is reused.
+
+    Stages may run from several threads at once (the learn protocol's variants): each then streams its output to
+    its log only and its processes get ``threads`` OpenMP threads.
+    """
 
     def __init__(self, out: Path, scale_name: str, scale: Scale, device: str):
         self.out, self.scale, self.device = out, scale, device
@@ -120,19 +128,26 @@ class Pipeline:
         self.work = out / f"work_{scale_name}"
         self.work.mkdir(parents=True, exist_ok=True)
         self.step = 0
+        self.threads: int | None = None  # OMP_NUM_THREADS of the stages' processes (None: inherited)
+        self.echo = True  # stream each stage's output to stdout (False: to its log only)
+        self._lock = threading.Lock()
         self._timings_file = self.work / "timings.json"
         self.timings: dict[str, float] = load_json(self._timings_file) if self._timings_file.exists() else {}
 
     def run(self, title: str, cmd: list[str], done: Path, log: Path | None = None) -> None:
         """Echo and run one command (output streamed, and written to ``log`` as it comes) unless ``done`` exists."""
-        self.step += 1
+        with self._lock:
+            self.step += 1
+            step = self.step
         printable = shlex.join(cmd).replace(str(BIN) + "/", "")
         if done.exists():
-            print(f"[{self.step}] {title}: reusing {done}", flush=True)
+            print(f"[{step}] {title}: reusing {done}", flush=True)
             return
-        print(f"[{self.step}] {title}\n$ {printable}", flush=True)
+        print(f"[{step}] {title}\n$ {printable}" + ("" if self.echo else f"\n    (output: {log})"), flush=True)
         start = time.perf_counter()
         env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+        if self.threads is not None:
+            env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = str(self.threads)
         if log is not None:
             log.parent.mkdir(parents=True, exist_ok=True)
         with (
@@ -140,15 +155,17 @@ class Pipeline:
             subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env) as proc,
         ):
             for line in proc.stdout:
-                sys.stdout.write(line)
+                if self.echo:
+                    sys.stdout.write(line)
                 log_file.write(line)
         if proc.returncode != 0:
             raise SystemExit(f"demo: stage '{title}' failed (exit {proc.returncode}); rerun it with:\n  {printable}")
         if not done.exists():
             raise SystemExit(f"demo: stage '{title}' finished but did not write {done}")
-        self.timings[title] = time.perf_counter() - start
-        self._timings_file.write_text(json.dumps(self.timings, indent=2))
-        print(f"    done in {self.timings[title]:.0f} s", flush=True)
+        with self._lock:
+            self.timings[title] = time.perf_counter() - start
+            self._timings_file.write_text(json.dumps(self.timings, indent=2))
+        print(f"[{step}] {title}: done in {self.timings[title]:.0f} s", flush=True)
 
     # -- stage 1: demonstrations -------------------------------------------------------------------------
     def record_human(self, seed: int = 0) -> Path:
@@ -608,7 +625,14 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
         "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos"),
         "control": (control, f"{n['static']} static + {n['mobile']} mobile robot demos"),
     }
-    variants = [learn_variant(pipe, name, *data[name], seeds) for name in scale.variants]
+    # The variants train and evaluate concurrently, one core each: on 2 cores that is twice the throughput of
+    # running them one after the other with 2 threads each (OpenMP threads contending for the cores).
+    concurrent = min(len(scale.variants), os.cpu_count() or 1)
+    if concurrent > 1:
+        pipe.threads, pipe.echo = max(1, (os.cpu_count() or 1) // concurrent), False
+    with ThreadPoolExecutor(max_workers=concurrent) as pool:
+        variants = list(pool.map(lambda name: learn_variant(pipe, name, *data[name], seeds), scale.variants))
+    pipe.threads, pipe.echo = None, True
     print(f"[{pipe.step + 1}] result files into {results_dir}", flush=True)
     (results_dir / RESULT_NAME).mkdir(parents=True, exist_ok=True)
     ego_png = results_dir / RESULT_NAME / "ego_pair.png"
@@ -626,6 +650,7 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
         demonstrations=demonstrations,
         variants=variants,
         timings=pipe.timings,
+        concurrent_variants=concurrent > 1,
         ego=ego,
     )
     return write_learn_results(run, results_dir, RESULT_NAME)

@@ -97,10 +97,15 @@ def test_checkpoint_training_times_add_up_over_a_resumed_run() -> None:
 
 
 def test_time_split_by_stage_title() -> None:
-    timings = {"record x": 1.0, "convert y": 2.0, "merge": 3.0, "resize z": 4.0, "train a": 10.0, "validate a": 5.0}
+    timings = {"record x": 1.0, "convert y": 2.0, "merge": 3.0, "resize z": 4.0, "train a x": 10.0, "validate a": 5.0}
     assert time_split({**timings, "test a": 6.0}) == {"data": 10.0, "training": 10.0, "evaluation": 11.0, "total": 31.0}
     with pytest.raises(ValueError, match="no part of the wall-time split"):
         time_split({"report": 1.0})
+    # Side by side, the wall total is the data stages plus the longest configuration.
+    side_by_side = {**timings, "train b x": 12.0, "validate b x": 1.0, "test a": 6.0}
+    assert time_split(side_by_side, ("a", "b")) == {
+        "data": 10.0, "training": 22.0, "evaluation": 12.0, "total": 10.0 + 21.0
+    }  # fmt: skip
 
 
 def test_the_env_logs_how_an_episode_ended_once(caplog: pytest.LogCaptureFixture) -> None:
