@@ -6,8 +6,8 @@ under a hidden staging folder beside the output; LeRobot's ``aggregate_datasets`
 ``lerobot-edit-dataset --operation.type=merge`` runs) then joins the parts in input order, so the episodes
 do not depend on the number of workers. One part per worker, not per job: the merge rewrites the growing
 output's parquet files once per part (60 one-episode parts of a 64-px image dataset: 15 minutes).
-Only a complete dataset is renamed into place: an interrupted run (even ``kill -9``) leaves the previous
-dataset, or nothing, at the output path, plus a staging folder that the next run removes.
+Only a complete dataset is swapped into place (:mod:`lerobot_emma.outputs`: an interrupted run, even
+``kill -9``, never loses the previous dataset), and ``--overwrite`` replaces only a LeRobot dataset.
 
 Videos are encoded while frames are produced (LeRobot's streaming-encoder interface with the
 back-pressure and sampled statistics of :mod:`lerobot_emma.datasets.encoder`), so no frame is dropped.
@@ -21,7 +21,6 @@ import contextlib
 import logging
 import os
 import shutil
-import uuid
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -33,10 +32,17 @@ from tqdm.auto import tqdm
 
 from lerobot_emma import schema
 from lerobot_emma.datasets.episode import Episode
+from lerobot_emma.outputs import (
+    LEROBOT_DATASET,
+    check_replaceable,
+    new_staging_dir,
+    recover_stale_staging,
+    swap_into_place,
+)
+from lerobot_emma.workers import exit_with_parent, split_consecutive
 
 logger = logging.getLogger(__name__)
 
-STAGING_MARK = ".partial-"
 ENCODER_QUEUE = 64  # frames buffered per camera before the producer waits for the encoder
 
 
@@ -164,20 +170,14 @@ def _convert_part(
 _progress_queue = None  # a worker's queue to the parent's progress bar (set by _init_worker)
 
 
-def _init_worker(queue) -> None:  # noqa: ANN001
+def _init_worker(queue, parent_pid: int) -> None:  # noqa: ANN001
     global _progress_queue
     _progress_queue = queue
+    exit_with_parent(parent_pid)
 
 
 def _convert_part_in_worker(jobs: Sequence[Job], root: Path, repo_id: str, options: WriteOptions):
     return _convert_part(jobs, root, repo_id, options, tick=lambda: _progress_queue.put(1))
-
-
-def split_consecutive(n: int, parts: int) -> list[range]:
-    """``range(n)`` in ``min(n, parts)`` consecutive runs whose lengths differ by at most one."""
-    parts = max(1, min(n, parts))
-    bounds = [round(i * n / parts) for i in range(parts + 1)]
-    return [range(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 def _worker_context(jobs: Sequence[Job]):
@@ -190,40 +190,6 @@ def _worker_context(jobs: Sequence[Job]):
     context = get_context("forkserver")
     context.set_forkserver_preload(sorted({job.build.__module__ for job in jobs}))
     return context
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def clean_stale_staging(output: Path) -> None:
-    """Remove staging folders of earlier runs on ``output`` whose process no longer exists."""
-    for path in output.parent.glob(f".{output.name}{STAGING_MARK}*"):
-        try:
-            pid = int(path.name.rsplit("-", 2)[-2])
-        except (ValueError, IndexError):
-            continue
-        if not _pid_alive(pid):
-            shutil.rmtree(path, ignore_errors=True)
-
-
-def new_staging_dir(output: Path) -> Path:
-    """A new empty folder beside ``output`` to build it in, named so that :func:`clean_stale_staging` finds it.
-
-    Stale staging folders of dead runs on ``output`` are removed first; renaming the finished result onto
-    ``output`` keeps the previous one whole if the process is killed.
-    """
-    output.parent.mkdir(parents=True, exist_ok=True)
-    clean_stale_staging(output)
-    staging = output.parent / f".{output.name}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    staging.mkdir()
-    return staging
 
 
 def convert_jobs(
@@ -239,8 +205,14 @@ def convert_jobs(
     output = Path(output).expanduser().resolve()
     if not jobs:
         raise ConversionError("nothing to convert: no input episodes")
-    if output.exists() and not overwrite:
-        raise ConversionError(f"{output}: output already exists (pass --overwrite=true to replace it)")
+    recover_stale_staging(output)  # a previous dataset a killed run had moved aside is back before we look
+    if output.exists() or output.is_symlink():
+        if not overwrite:
+            raise ConversionError(f"{output}: output already exists (pass --overwrite=true to replace it)")
+        try:
+            check_replaceable(output, LEROBOT_DATASET)
+        except FileExistsError as exc:
+            raise ConversionError(str(exc)) from None
     staging = new_staging_dir(output)
     try:
         runs = split_consecutive(len(jobs), num_workers)
@@ -254,7 +226,7 @@ def convert_jobs(
             context = _worker_context(jobs)
             queue = context.Queue()
             with ProcessPoolExecutor(
-                max_workers=len(runs), mp_context=context, initializer=_init_worker, initargs=(queue,)
+                max_workers=len(runs), mp_context=context, initializer=_init_worker, initargs=(queue, os.getpid())
             ) as pool:
                 futures = {
                     pool.submit(_convert_part_in_worker, [jobs[j] for j in run], parts[i], repo_id, options): i
@@ -276,10 +248,7 @@ def convert_jobs(
             from lerobot.datasets.aggregate import aggregate_datasets
 
             aggregate_datasets([repo_id] * len(parts), repo_id, roots=parts, aggr_root=final)
-        previous = staging / "previous"
-        if output.exists():
-            output.rename(previous)
-        final.rename(output)
+        swap_into_place(final, output, staging)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     flat = [item for run in results for item in run]

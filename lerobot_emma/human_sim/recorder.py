@@ -26,9 +26,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
-import tempfile
 import uuid
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -46,6 +44,13 @@ from lerobot_emma.human_sim.camera import EgoCamera
 from lerobot_emma.human_sim.config import HumanDemoConfig
 from lerobot_emma.human_sim.motion import MANIPULATION, MotionScript, MotionState, SceneContext, Segment, motion_script
 from lerobot_emma.human_sim.render import render_video
+from lerobot_emma.outputs import (
+    ARIA_RECORDING,
+    check_replaceable,
+    new_staging_dir,
+    recover_stale_staging,
+    swap_into_place,
+)
 
 __all__ = ["GROUND_TRUTH", "TRACKING_RANGE", "EpisodeInfo", "record_episode"]
 
@@ -95,9 +100,11 @@ def record_episode(
     script = motion_script(task)
     layout = task_defs.make_task(task).sample_layout(np.random.default_rng(int(seed)))
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise FileExistsError(f"{out}: already exists (pass overwrite=True / --overwrite to replace it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    recover_stale_staging(out)
+    if out.exists() or out.is_symlink():
+        if not overwrite:
+            raise FileExistsError(f"{out}: already exists (pass overwrite=True / --overwrite to replace it)")
+        check_replaceable(out, ARIA_RECORDING)
     camera = cfg.camera
     model = mujoco.MjModel.from_xml_string(human_scene_xml(layout, camera))
     data = mujoco.MjData(model)
@@ -123,7 +130,8 @@ def record_episode(
     R_dw = T_device_world[:, None, :3, :3]
     normal_d = np.einsum("nkij,nkj->nki", np.broadcast_to(R_dw, (len(t_frame_us), 2, 3, 3)), frames.palm_normal)
 
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    staging = new_staging_dir(out)
+    tmp = staging / "recording"
     try:
         slam = tmp / "mps" / "slam"
         hands = tmp / "mps" / "hand_tracking"
@@ -152,12 +160,9 @@ def record_episode(
         if cfg.render:
             render_video(model, data, frames, camera, t0 + t_frame_us, tmp, cfg.fps)
         _write_ground_truth(tmp / GROUND_TRUTH, task, int(seed), cfg, layout, motion, frames, t0 + t_frame_us)
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        swap_into_place(tmp, out, staging)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     phase = motion.phase_at(t_frame_us / 1e6)
     return EpisodeInfo(
         path=out,

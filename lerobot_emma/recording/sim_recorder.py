@@ -54,9 +54,10 @@ from lerobot.teleoperators.config import TeleoperatorConfig
 from lerobot.utils.constants import ACTION, HF_LEROBOT_HOME, OBS_STR
 from lerobot.utils.feature_utils import build_dataset_frame, combine_feature_dicts
 
-from lerobot_emma.datasets.writer import new_staging_dir
+from lerobot_emma.outputs import new_staging_dir, swap_into_place
 from lerobot_emma.robots.emma_sim import EmmaSim, EmmaSimConfig
 from lerobot_emma.teleoperators.emma_expert import EmmaExpert, EmmaExpertConfig
+from lerobot_emma.workers import exit_with_parent, split_consecutive
 
 __all__ = [
     "OUTCOMES_FILE",
@@ -68,7 +69,6 @@ __all__ = [
     "record_episodes",
     "record_sim",
     "recording_features",
-    "split_episodes",
 ]
 
 logger = logging.getLogger(__name__)
@@ -129,13 +129,6 @@ class RecordingSummary:
 def episode_frames(episode_time_s: float, fps: int) -> int:
     """Frames ``lerobot-record`` records per episode: one per control period begun before ``episode_time_s``."""
     return max(1, math.ceil(episode_time_s * fps - 1e-9))
-
-
-def split_episodes(num_episodes: int, num_workers: int) -> list[range]:
-    """Contiguous, near-equal, non-empty blocks of episode indices, one per worker, in episode order."""
-    n = min(num_workers, num_episodes)
-    bounds = [k * num_episodes // n for k in range(n + 1)]
-    return [range(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 def recording_features(robot: EmmaSim, use_videos: bool) -> dict[str, dict]:
@@ -241,10 +234,11 @@ def record_episodes(cfg: SimRecordConfig, episodes: range, root: Path) -> list[d
     return outcomes
 
 
-def _worker(cfg: SimRecordConfig, episodes: range, root: Path) -> None:
+def _worker(cfg: SimRecordConfig, episodes: range, root: Path, parent_pid: int) -> None:
     """Worker-process entry: one software-rendering thread (the workers already fill the cores), logging, record."""
     from lerobot.utils.utils import init_logging
 
+    exit_with_parent(parent_pid)  # never outlive a killed recorder (its staging folder is removed)
     os.environ.setdefault("LP_NUM_THREADS", "1")
     # The worker inherits our start method; LeRobot's per-episode video-encoding pool would then start fresh
     # interpreters (seconds of imports per camera and episode). Fork them, as under lerobot-record.
@@ -267,7 +261,7 @@ def _record_blocks(cfg: SimRecordConfig, blocks: list[range], parts: list[Path])
     # (Workers stay our children, so their CPU time counts in this process's resource usage.)
     context = multiprocessing.get_context("spawn")
     workers = {
-        context.Process(target=_worker, args=(cfg, block, part), name=f"sim-recorder-{w}"): block
+        context.Process(target=_worker, args=(cfg, block, part, os.getpid()), name=f"sim-recorder-{w}"): block
         for w, (block, part) in enumerate(zip(blocks, parts, strict=True))
     }
     try:
@@ -304,7 +298,7 @@ def record_sim(cfg: SimRecordConfig) -> RecordingSummary:
         raise FileExistsError(f"{root} already exists: the sim recorder writes a new dataset (pick another root)")
     staging = new_staging_dir(root)
     try:
-        blocks = split_episodes(dataset.num_episodes, cfg.num_workers)
+        blocks = split_consecutive(dataset.num_episodes, cfg.num_workers)
         parts = [staging / f"part_{w:03d}" for w in range(len(blocks))]
         outcomes = _record_blocks(cfg, blocks, parts)
         merged = parts[0]
@@ -315,7 +309,7 @@ def record_sim(cfg: SimRecordConfig) -> RecordingSummary:
         if total != dataset.num_episodes:
             raise RuntimeError(f"{merged}: {total} episodes merged, {dataset.num_episodes} recorded")
         (merged / OUTCOMES_FILE).write_text(json.dumps(outcomes, indent=1))
-        merged.rename(root)
+        swap_into_place(merged, root, staging)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     frames = dataset.num_episodes * episode_frames(dataset.episode_time_s, dataset.fps)

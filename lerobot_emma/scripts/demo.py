@@ -748,6 +748,8 @@ def main(cfg: DemoConfig) -> Path:
 
         device = "cuda" if torch.cuda.is_available() else "cpu"
     if cfg.clean and cfg.out.exists():
+        if cfg.out.is_symlink() or not cfg.out.is_dir() or not next(cfg.out.glob("work_*"), None):
+            raise SystemExit(f"error: --clean: {cfg.out} is not a demo output folder (no work_<scale>/ in it): not deleted")
         shutil.rmtree(cfg.out)
     start = time.perf_counter()
     if cfg.scale == LEARN:

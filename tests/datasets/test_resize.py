@@ -12,7 +12,6 @@ from lerobot.datasets.dataset_reader import DatasetReader
 
 from lerobot_emma import schema
 from lerobot_emma.datasets.resize import resize_dataset
-from lerobot_emma.datasets.writer import split_consecutive
 from lerobot_emma.images import resize_to_height
 from lerobot_emma.lerobot_compat import use_column_queries
 from tests.policy.tiny import N_FRAMES, REPO_ID, build_tiny_dataset
@@ -80,11 +79,3 @@ def test_resize_refuses_a_dataset_that_is_not_emma(tmp_path: Path) -> None:
         resize_dataset(tmp_path / "other", "test/other", tmp_path / "out", "test/out", HEIGHT)
     assert not (tmp_path / "out").exists()
 
-
-def test_parts_are_consecutive_runs_of_nearly_equal_length() -> None:
-    """One part per worker (the merge rewrites its output once per part), covering every job once, in order."""
-    for n, workers in ((60, 2), (7, 3), (2, 5), (1, 1)):
-        runs = split_consecutive(n, workers)
-        assert len(runs) == min(n, workers)
-        assert [j for run in runs for j in run] == list(range(n))
-        assert max(map(len, runs)) - min(map(len, runs)) <= 1

@@ -21,7 +21,6 @@ from lerobot_emma.recording.sim_recorder import (
     episode_frames,
     read_outcomes,
     record_sim,
-    split_episodes,
 )
 from lerobot_emma.robots.emma.config_emma import EmmaRobotConfig
 from lerobot_emma.robots.emma_sim import EmmaSimConfig
@@ -58,13 +57,6 @@ def episode(ds: LeRobotDataset, index: int) -> dict[str, np.ndarray]:
     frames = [ds[i] for i in range(start, stop)]
     keys = [k for k in frames[0] if k != "task"]
     return {k: np.stack([np.asarray(f[k]) for f in frames]) for k in keys} | {"task": [f["task"] for f in frames]}
-
-
-def test_split_episodes_gives_contiguous_blocks_in_order() -> None:
-    assert split_episodes(5, 2) == [range(0, 2), range(2, 5)]
-    assert split_episodes(2, 8) == [range(0, 1), range(1, 2)]
-    blocks = split_episodes(50, 3)
-    assert [i for b in blocks for i in b] == list(range(50)) and max(map(len, blocks)) - min(map(len, blocks)) <= 1
 
 
 def test_episode_frames_counts_lerobot_record_control_periods() -> None:
