@@ -52,7 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record-episodes", type=int, default=4, help="episodes for the sim recorder (default 4)")
     parser.add_argument("--record-baseline-episodes", type=int, default=1, help="episodes for lerobot-record")
     parser.add_argument("--record-seconds", type=float, default=20.0, help="episode length, s (default 20)")
-    parser.add_argument("--record-sizes", type=int, nargs="+", default=[224, 112], help="camera image sizes, px")
+    parser.add_argument(
+        "--record-sizes", type=int, nargs="+", default=[224, 64], help="camera image sizes, px (64: the learn protocol)"
+    )
 
 
 def _flags(root: Path, size: int, episodes: int, seconds: float) -> list[str]:

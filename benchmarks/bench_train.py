@@ -22,7 +22,8 @@ process and the preprocessor), ``updt_s`` forward + backward + optimizer step.
 Evaluation: ``lerobot-eval --env.type=emma --env.task=handover_wine`` on the checkpoints just trained, bench seeds
 from 90000: (a) with ``--policy.n_action_steps=3`` (today) at ``--eval.batch_size=1``, (b) with its saved
 ``n_action_steps`` (10) at each ``--train-eval-batch-sizes`` (batch > 1: LeRobot's default asynchronous envs,
-one process each; ``--train-eval-sync``: one process, ``--eval.use_async_envs=false``). Control steps are
+one process each; ``--train-eval-sync``: one process, ``--eval.use_async_envs=false``), (c) as (b) with the cameras
+rendered at 64 px (``--env.image_size=64``, the learn protocol's evaluation). Control steps are
 counted exactly from the videos lerobot-eval writes (one per episode, decoded with PyAV): a video holds the
 reset frame and the frames after all but the episode's last step, so its frame count is the number of steps the
 episode ran. Steps that batched envs run after their own episode ended (while waiting for the batch) are not
@@ -344,6 +345,18 @@ def eval_rows(runs: dict[str, dict], args: argparse.Namespace) -> tuple[list[dic
                 runs["preset"],
                 b,
                 (),
+            )
+        )
+    for b in args.train_eval_batch_sizes:  # the learn protocol's evaluation: cameras rendered at the policy's 64 px
+        envs = f", {mode} envs" if b > 1 else ""
+        cases.append(
+            (
+                f"eval (c) preset cpu b{b} 64 px",
+                f"n_action_steps 10, batch {b}{envs}, --env.image_size=64",
+                f"preset_cpu_b{b}_64px",
+                runs["preset"],
+                b,
+                ("--env.image_size=64",),
             )
         )
     results = [

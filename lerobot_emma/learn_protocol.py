@@ -8,6 +8,8 @@ data                            seeds                                 command
 simulated-person recordings     ``[0, N_h)``                          ``lerobot-emma-record-human --seed=0``
 static robot demonstrations     ``[1000, 1000 + N_r)``                the sim recorder, ``--robot.seed=1000``
 mobile robot demonstrations     ``[3000, 3000 + N_m)`` (control)      the sim recorder, ``--robot.seed=3000``
+held-out human recordings       ``[500, 500 + N_o)``                  ``lerobot-emma-record-human --seed=500``
+held-out static demonstrations  ``[2000, 2000 + N_o)``                the sim recorder, ``--robot.seed=2000``
 validation                      ``[5000, 5000 + n_val)``, n_val <= 10  ``lerobot-eval --seed=5000``
 test                            ``[9000, 9050)``                      ``lerobot-eval --seed=9000``
 ==============================  ===================================  =====================================
@@ -16,9 +18,10 @@ test                            ``[9000, 9050)``                      ``lerobot-
 (``lerobot_eval.eval_policy``: ``start_seed + batch_ix * num_envs``; ``EmmaEnv.reset(seed)`` samples the layout
 from ``numpy.random.default_rng(seed)``). Note that lerobot-eval's default ``--seed`` is 1000: always pass it.
 
-Only demonstrations the scripted expert completed are converted (standard practice for imitation data: a dropped
-glass is not a behaviour to imitate). Checkpoints are chosen on the validation seeds only (:data:`CHECKPOINT_RULE`)
-and the chosen one is evaluated once on the test seeds.
+The held-out demonstrations are never trained on: they measure each head's open-loop chunk error
+(:mod:`lerobot_emma.policies.emma.open_loop`). Only demonstrations the scripted expert completed are converted
+(standard practice for imitation data: a dropped glass is not a behaviour to imitate). Checkpoints are chosen on
+the validation seeds only (:data:`CHECKPOINT_RULE`) and the chosen one is evaluated once on the test seeds.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from itertools import combinations
 HUMAN_SEED = 0
 STATIC_SEED = 1000
 MOBILE_SEED = 3000
+HELD_OUT_HUMAN_SEED = 500
+HELD_OUT_STATIC_SEED = 2000
 VALIDATION_SEED = 5000
 MAX_VALIDATION_SEEDS = 10
 TEST_SEED = 9000
@@ -50,6 +55,8 @@ class SeedPlan:
     mobile: range
     validation: range
     test: range
+    held_out_human: range = range(0)
+    held_out_static: range = range(0)
 
     def __post_init__(self) -> None:
         if len(self.validation) > MAX_VALIDATION_SEEDS:
@@ -61,7 +68,9 @@ class SeedPlan:
                 )
 
     @classmethod
-    def for_counts(cls, human: int, static: int, mobile: int, validation: int, test: int) -> SeedPlan:
+    def for_counts(
+        cls, human: int, static: int, mobile: int, validation: int, test: int, held_out: int = 0
+    ) -> SeedPlan:
         """The learn protocol's ranges for these counts (each from its fixed first seed)."""
         return cls(
             human=range(HUMAN_SEED, HUMAN_SEED + human),
@@ -69,6 +78,8 @@ class SeedPlan:
             mobile=range(MOBILE_SEED, MOBILE_SEED + mobile),
             validation=range(VALIDATION_SEED, VALIDATION_SEED + validation),
             test=range(TEST_SEED, TEST_SEED + test),
+            held_out_human=range(HELD_OUT_HUMAN_SEED, HELD_OUT_HUMAN_SEED + held_out),
+            held_out_static=range(HELD_OUT_STATIC_SEED, HELD_OUT_STATIC_SEED + held_out),
         )
 
     def ranges(self) -> dict[str, range]:
@@ -79,6 +90,8 @@ class SeedPlan:
             "mobile": self.mobile,
             "validation": self.validation,
             "test": self.test,
+            "held_out_human": self.held_out_human,
+            "held_out_static": self.held_out_static,
         }
 
     def as_dict(self) -> dict[str, dict[str, int]]:

@@ -57,6 +57,7 @@ class VariantResult:
     checkpoint: Path  # the chosen checkpoint's pretrained_model folder
     test: list[dict]  # report.episode_outcomes on the test seeds
     test_video: Path | None = None  # one lerobot-eval video of the test run
+    open_loop: dict = field(default_factory=dict)  # policies.emma.open_loop errors on the held-out demonstrations
 
 
 @dataclass
@@ -269,6 +270,7 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
                 "final_losses": _final_losses(v.train_logs),
                 "validation": val_rows[v.name],
                 "chosen_step": v.chosen.step,
+                "open_loop_held_out": v.open_loop,
                 "test": {
                     "stages": tests[v.name],
                     "failures_per_stage": failure_counts(v.test, names),
@@ -291,6 +293,32 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
     note = results_dir / f"{name}.md"
     note.write_text("\n".join(render_note(summary, results_dir)) + "\n")
     return note
+
+
+def _open_loop_lines(summary: Mapping) -> list[str]:
+    """Table of each configuration's open-loop chunk error on the held-out demonstrations, per source."""
+    rows = [(name, v["open_loop_held_out"]) for name, v in summary["variants"].items() if v.get("open_loop_held_out")]
+    if not rows:
+        return []
+    names = ("arm_joints_rad", "gripper_opening", "hands_m", "base_xy_m", "base_heading_rad", "phase_accuracy")
+    held_out = summary["seeds"]
+    lines = [
+        "## Open-loop chunk error on held-out demonstrations",
+        "",
+        f"Mean absolute error of every predicted chunk step against the demonstration, where the target is valid "
+        f"(`lerobot_emma.policies.emma.open_loop`), on human seeds {held_out['held_out_human']['start']}.. and "
+        f"static robot seeds {held_out['held_out_static']['start']}.. that no configuration was trained on; "
+        "phase: fraction of steps whose predicted phase matches the Alg. 1 label.",
+        "",
+        f"| configuration | step | source | {' | '.join(names)} |",
+        "|---|---|---|" + "---|" * len(names),
+    ]
+    for name, errors in rows:
+        for source in ("human", "robot"):
+            if source in errors:
+                cells = [f"{errors[source][q]:.3f}" if q in errors[source] else "-" for q in names]
+                lines.append(f"| {name} | {errors['checkpoint_step']} | {source} | {' | '.join(cells)} |")
+    return [*lines, ""]
 
 
 def render_note(summary: Mapping, results_dir: Path) -> list[str]:
@@ -410,6 +438,7 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         values = v["final_losses"]
         lines.append(f"| {variant} | " + " | ".join(f"{values.get(h, float('nan')):.4f}" for h in heads) + " |")
     lines += ["", "Mean of the last three logged values.", ""]
+    lines += _open_loop_lines(summary)
     lines += [f"![loss {variant}]({name}/loss_{variant}.png)" for variant in variants]
     if summary["ego_framing"]:
         h, r = summary["ego_framing"]["human"], summary["ego_framing"]["robot"]

@@ -16,7 +16,9 @@ key                            content                                        po
 =============================  =============================================  =============================
 
 All non-image observations come from :class:`lerobot_emma.robot_observation.RobotObservationBuilder` (the robots'
-and converters' implementation). Action: the 16-D robot command (``schema.ROBOT_COMMAND_NAMES``).
+and converters' implementation). Action: the 16-D robot command (``schema.ROBOT_COMMAND_NAMES``), checked by
+:func:`lerobot_emma.robot_command.check_command` as on the robots: a rejected command ends the episode as a
+failure, :data:`REJECTED_COMMAND`.
 ``info``: ``is_success``, ``stage`` (current subtask), ``stages_reached``, ``stage_names``, ``failure``.
 ``lerobot-eval`` keeps only ``is_success`` and the rewards, so a terminated episode also logs how it ended
 (:data:`OUTCOME_LOG`: seed, ``success`` or the failure reason, stage); an episode without that line timed out.
@@ -40,6 +42,7 @@ from lerobot_emma.embodiment.rig import CAMERA_NAMES  # noqa: E402
 from lerobot_emma.envs import scene  # noqa: E402
 from lerobot_emma.envs.sim import READY_JOINTS, EmmaSimulation  # noqa: E402
 from lerobot_emma.envs.tasks import Task, TaskStatus, make_task  # noqa: E402
+from lerobot_emma.robot_command import CommandRejected  # noqa: E402
 from lerobot_emma.robot_observation import RobotObservationBuilder  # noqa: E402
 
 __all__ = ["OBS_KEY_TO_FEATURE", "OUTCOME_LOG", "EmmaEnv", "apply_layout"]
@@ -48,6 +51,8 @@ logger = logging.getLogger(__name__)
 
 #: Logged when an episode terminates, with its reset seed, ``success`` or the failure reason, and the stage.
 OUTCOME_LOG = "emma env: episode on seed %s ended: %s at stage %s"
+#: Failure reason of an episode whose policy sent a command ``robot_command.check_command`` rejects.
+REJECTED_COMMAND = "rejected_command"
 
 #: Raw env observation key -> the schema feature LeRobot maps it to.
 OBS_KEY_TO_FEATURE: dict[str, str] = {
@@ -153,8 +158,14 @@ class EmmaEnv(gym.Env):
 
     def step(self, action: np.ndarray):
         was_done = self.status is not None and self.status.done
-        self.sim.apply(np.asarray(action, dtype=np.float64))
-        status = self.task_def.update()
+        try:
+            self.sim.apply(np.asarray(action, dtype=np.float64))
+            status = self.task_def.update()
+        except CommandRejected as exc:  # a faulty policy ends its episode as a failure of its own kind
+            status = self.status
+            if not status.done:
+                status.failure = REJECTED_COMMAND
+                logger.warning("seed %s: %s", self._episode_seed, exc)
         terminated = status.done
         if terminated and not was_done:
             logger.info(OUTCOME_LOG, self._episode_seed, status.failure or "success", status.stage)

@@ -24,23 +24,15 @@ import numpy as np  # noqa: E402
 
 from lerobot_emma import schema  # noqa: E402
 from lerobot_emma.embodiment import viperx as vx  # noqa: E402
-from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY  # noqa: E402
 from lerobot_emma.embodiment.rig import CAMERA_NAMES  # noqa: E402
 from lerobot_emma.envs import mjcf  # noqa: E402
+from lerobot_emma.robot_command import check_command  # noqa: E402
 
-__all__ = ["READY_JOINTS", "EmmaSimulation", "clamp_base_command"]
+__all__ = ["READY_JOINTS", "EmmaSimulation"]
 
 #: Arm "ready" pose: grippers raised in front of the chassis, horizontal, above table height.
 READY_ARM = np.array([0.0, -0.449, 1.291, 0.0, -0.844, 0.0])
 READY_JOINTS = np.concatenate([READY_ARM, [1.0], READY_ARM, [1.0]])
-
-
-def clamp_base_command(v: float, omega: float) -> tuple[float, float]:
-    """The unicycle command clamped to the TRACER limits (non-finite values become 0)."""
-    v = float(v) if math.isfinite(v) else 0.0
-    omega = float(omega) if math.isfinite(omega) else 0.0
-    v_max, omega_max = MAX_LINEAR_VELOCITY, MAX_ANGULAR_VELOCITY
-    return float(np.clip(v, -v_max, v_max)), float(np.clip(omega, -omega_max, omega_max))
 
 
 class EmmaSimulation:
@@ -125,18 +117,13 @@ class EmmaSimulation:
         return ctrl
 
     def apply(self, command: np.ndarray) -> np.ndarray:
-        """Execute one control period of a 16-D command; returns the command actually applied (clamped)."""
-        command = np.asarray(command, dtype=np.float64).reshape(-1)
-        if command.shape != (len(schema.ROBOT_COMMAND_NAMES),):
-            raise ValueError(
-                f"robot command must have {len(schema.ROBOT_COMMAND_NAMES)} values "
-                f"{schema.ROBOT_COMMAND_NAMES}, got shape {command.shape}"
-            )
-        joints = np.nan_to_num(command[:14], nan=0.0)
-        lo = np.concatenate([vx.ARM_JOINT_LOWER, [0.0], vx.ARM_JOINT_LOWER, [0.0]])
-        hi = np.concatenate([vx.ARM_JOINT_UPPER, [1.0], vx.ARM_JOINT_UPPER, [1.0]])
-        joints = np.clip(joints, lo, hi)
-        v, omega = clamp_base_command(command[14], command[15])
+        """Execute one control period of a 16-D command; returns the command actually applied (clamped).
+
+        :func:`lerobot_emma.robot_command.check_command` decides: a rejected command raises ``CommandRejected``
+        before anything moves.
+        """
+        command = check_command(command)
+        joints, (v, omega) = command[:14], command[14:]
         self.data.ctrl[self._ctrl] = self._ctrl_from_joints(joints)
         dt = self.model.opt.timestep
         for _ in range(self.n_substeps):

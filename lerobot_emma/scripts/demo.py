@@ -54,6 +54,7 @@ from lerobot_emma.learn_protocol import TEST_SEEDS, CheckpointScore, SeedPlan, c
 from lerobot_emma.learn_report import LearnRun, VariantResult, ego_pair, write_learn_results
 from lerobot_emma.phase import identify_phases_with_diagnostics, mean_over_frames, plot_phases
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
+from lerobot_emma.policies.emma.open_loop import open_loop_errors
 from lerobot_emma.recording.sim_recorder import OUTCOMES_FILE, read_outcomes
 from lerobot_emma.report import (
     checkpoint_train_seconds,
@@ -95,6 +96,7 @@ class Scale:
     validation_episodes: int = 0  # learn: validation seeds per checkpoint
     workers: int = 1  # processes of the sim recorder, the converters and the resize tool
     image_size: int = schema.IMAGE_SHAPE[0]  # camera resolution of the recordings, datasets and evaluation env
+    held_out_episodes: int = 0  # learn: held-out human and static demonstrations (open-loop chunk errors)
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
@@ -108,7 +110,8 @@ SCALES = {
     # Cameras at the CPU preset's 64 px from the start: rendering three 224-px cameras was the recorder's and the
     # evaluation's largest cost, and the policy resizes to 64 px anyway.
     "learn": Scale(
-        40, 50, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control"), 3, 5, 2, 64
+        *(40, 50, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
+        *(3, 5, 2, 64, 5),
     ),
 }
 LEARN = "learn"
@@ -168,15 +171,18 @@ class Pipeline:
         print(f"[{step}] {title}: done in {self.timings[title]:.0f} s", flush=True)
 
     # -- stage 1: demonstrations -------------------------------------------------------------------------
-    def record_human(self, seed: int = 0) -> Path:
-        folder = self.work / "raw_human"
-        cmd = [str(BIN / "lerobot-emma-record-human"), f"--task={TASK}", f"--episodes={self.scale.human_episodes}"]
+    def record_human(self, seed: int = 0, episodes: int | None = None, name: str = "human") -> Path:
+        folder = self.work / f"raw_{name}"
+        episodes = self.scale.human_episodes if episodes is None else episodes
+        cmd = [str(BIN / "lerobot-emma-record-human"), f"--task={TASK}", f"--episodes={episodes}"]
         cmd += [f"--seed={seed}", f"--out={folder}", f"--sim.image_size={self.scale.image_size}"]
-        self.run("record simulated-person Aria recordings", cmd, folder / "episodes.json")
+        title = "record simulated-person Aria recordings" + ("" if name == "human" else f" ({name})")
+        self.run(title, cmd, folder / "episodes.json")
         return folder
 
     def _robot_flags(self, mode: str, episodes: int, episode_s: float, seed: int, root: Path) -> list[str]:
-        """The ``--robot.*``, ``--teleop.*`` and ``--dataset.*`` flags both robot recorders take."""
+        """The ``--robot.*``, ``--teleop.*`` and ``--dataset.*`` flags both robot recorders take (``root``:
+        ``raw_robot_<name>``, the dataset ``local/emma_sim_<name>``)."""
         return [
             "--robot.type=emma_sim",
             f"--robot.task={TASK}",
@@ -185,7 +191,7 @@ class Pipeline:
             f"--robot.image_size={self.scale.image_size}",
             "--teleop.type=emma_expert",
             f"--teleop.mode={mode}",
-            f"--dataset.repo_id=local/emma_sim_{mode}",
+            f"--dataset.repo_id=local/emma_sim_{root.name.removeprefix('raw_robot_')}",
             f"--dataset.root={root}",
             f"--dataset.num_episodes={episodes}",
             f"--dataset.single_task={TASK_TEXT}",
@@ -207,9 +213,9 @@ class Pipeline:
         self.run(f"record {mode} robot episodes with lerobot-record", cmd, root / "meta" / "info.json")
         return root
 
-    def record_sim(self, mode: str, episodes: int, episode_s: float, *, seed: int) -> Path:
+    def record_sim(self, mode: str, episodes: int, episode_s: float, *, seed: int, name: str | None = None) -> Path:
         """``emma_expert`` episodes on seeds ``seed..``, as fast as the simulation runs (the sim recorder)."""
-        root = self.work / f"raw_robot_{mode}"
+        root = self.work / f"raw_robot_{name or mode}"
         cmd = [
             sys.executable,
             "-m",
@@ -219,7 +225,7 @@ class Pipeline:
             "--dataset.streaming_encoding=true",
             f"--num_workers={self.workers}",
         ]
-        self.run(f"record {mode} robot episodes with the sim recorder", cmd, root / OUTCOMES_FILE)
+        self.run(f"record {name or mode} robot episodes with the sim recorder", cmd, root / OUTCOMES_FILE)
         return root
 
     # -- stage 2: conversion -----------------------------------------------------------------------------
@@ -228,7 +234,7 @@ class Pipeline:
         return [f"--convert.image_height={self.scale.image_size}", f"--convert.image_width={self.scale.image_size}"]
 
     def convert_human(self, raw: Path, retarget: bool = True) -> Path:
-        name = "human" if retarget else "human_no_retarget"
+        name = raw.name.removeprefix("raw_") + ("" if retarget else "_no_retarget")
         out = self.work / name
         cmd = [str(BIN / "lerobot-emma-convert-human"), f"--recordings={raw / 'episode_*'}", f"--output={out}"]
         cmd += [
@@ -239,7 +245,7 @@ class Pipeline:
             f"--num_workers={self.workers}",
         ]
         cmd += [] if retarget else ["--convert.retarget=false"]
-        title = f"convert human recordings{'' if retarget else ' (--convert.retarget=false)'}"
+        title = f"convert {raw.name.removeprefix('raw_')} recordings{'' if retarget else ' (--convert.retarget=false)'}"
         self.run(title, cmd, out / "meta" / "info.json")
         return out
 
@@ -339,6 +345,25 @@ class Pipeline:
         """Step -> ``pretrained_model`` of every checkpoint the training run of ``name`` saved."""
         folder = self.work / f"train_{name}" / CHECKPOINTS_DIR
         return {int(p.name): p / PRETRAINED_MODEL_DIR for p in sorted(folder.iterdir()) if p.name.isdigit()}
+
+    def open_loop(self, name: str, checkpoint: Path, dataset: Path) -> dict:
+        """Open-loop chunk errors of ``checkpoint`` on ``dataset`` (:mod:`~lerobot_emma.policies.emma.open_loop`)."""
+        done = self.work / f"open_loop_{name}.json"
+        with self._lock:
+            self.step += 1
+            step = self.step
+        if done.exists():
+            print(f"[{step}] open-loop chunk errors of {name}: reusing {done}", flush=True)
+            return load_json(done)
+        print(f"[{step}] open-loop chunk errors of {name} ({checkpoint.parent.name}) on {dataset.name}", flush=True)
+        start = time.perf_counter()
+        errors = {"checkpoint_step": int(checkpoint.parent.name), "dataset": dataset.name}
+        errors |= open_loop_errors(checkpoint, dataset, f"local/emma_{dataset.name}")
+        done.write_text(json.dumps(errors, indent=2))
+        with self._lock:
+            self.timings[f"evaluate {name} open-loop"] = time.perf_counter() - start
+            self._timings_file.write_text(json.dumps(self.timings, indent=2))
+        return errors
 
     def evaluate(
         self,
@@ -545,6 +570,7 @@ def learn_seeds(scale: Scale) -> SeedPlan:
         scale.mobile_episodes,
         scale.validation_episodes,
         scale.eval_episodes,
+        scale.held_out_episodes,
     )
 
 
@@ -596,6 +622,24 @@ def learn_variant(pipe: Pipeline, name: str, dataset: Path, training_data: str, 
     )
 
 
+def learn_held_out(pipe: Pipeline, seeds: SeedPlan, height: int) -> Path:
+    """Held-out human recordings and static demonstrations (the expert's successful ones), merged and resized."""
+    human = pipe.convert_human(
+        pipe.record_human(seed=seeds.held_out_human.start, episodes=len(seeds.held_out_human), name="human_held_out")
+    )
+    raw = pipe.record_sim(
+        "static",
+        len(seeds.held_out_static),
+        pipe.scale.robot_episode_s,
+        seed=seeds.held_out_static.start,
+        name="static_held_out",
+    )
+    kept = successful_episodes(read_outcomes(raw))
+    if not kept:  # the expert completed none: the robot heads get no held-out figure
+        return pipe.resize(human, height)
+    return pipe.resize(pipe.merge("held_out", [human, pipe.convert_robot(raw, kept)]), height)
+
+
 def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: str) -> Path:
     """The learn protocol (:mod:`lerobot_emma.learn_protocol`) end to end; returns the result note's path."""
     seeds = learn_seeds(scale)
@@ -620,6 +664,7 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     height = int(PRESETS["cpu"]["image_size"])
     cotrain = pipe.resize(pipe.merge("cotrain", [human, robot["static"]]), height)
     control = pipe.resize(pipe.merge("control", [robot["static"], robot["mobile"]]), height)
+    held_out = learn_held_out(pipe, seeds, height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
     data = {
         "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos"),
@@ -633,6 +678,8 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     with ThreadPoolExecutor(max_workers=concurrent) as pool:
         variants = list(pool.map(lambda name: learn_variant(pipe, name, *data[name], seeds), scale.variants))
     pipe.threads, pipe.echo = None, True
+    for variant in variants:
+        variant.open_loop = pipe.open_loop(variant.name, variant.checkpoint, held_out)
     print(f"[{pipe.step + 1}] result files into {results_dir}", flush=True)
     (results_dir / RESULT_NAME).mkdir(parents=True, exist_ok=True)
     ego_png = results_dir / RESULT_NAME / "ego_pair.png"
@@ -683,6 +730,8 @@ class DemoConfig:
     validation_trials: int | None = None
     # learn: override the checkpoints saved per training run (each evaluated on the validation seeds).
     checkpoints: int | None = None
+    # learn: override the held-out human and static demonstrations (open-loop chunk errors; from 500 and 2000).
+    held_out_episodes: int | None = None
     # Override the camera resolution of the recordings, converted datasets and evaluation env (default 224).
     image_size: int | None = None
     # Override the processes of the sim recorder, the converters and the resize tool (learn: 2).
@@ -702,9 +751,12 @@ class DemoConfig:
         if min(s.eval_episodes, s.steps, s.human_episodes, s.robot_episodes, s.eval_episode_length, s.workers) < 1:
             raise ValueError("--trials, --steps, --episodes, --eval_episode_length and --workers must be >= 1")
         if self.scale == LEARN:
-            if min(s.checkpoints, s.validation_episodes, s.mobile_episodes) < 1 or s.steps % s.checkpoints:
+            if min(s.checkpoints, s.validation_episodes, s.mobile_episodes, s.held_out_episodes) < 1 or (
+                s.steps % s.checkpoints
+            ):
                 raise ValueError(
-                    "--checkpoints, --validation_trials, --episodes >= 1; --steps a multiple of --checkpoints"
+                    "--checkpoints, --validation_trials, --episodes, --held_out_episodes >= 1; --steps a multiple of "
+                    "--checkpoints"
                 )
             learn_seeds(s)  # disjoint seed lists, or a clear error
 
@@ -732,6 +784,8 @@ class DemoConfig:
             scale = replace(scale, validation_episodes=self.validation_trials)
         if self.checkpoints is not None:
             scale = replace(scale, checkpoints=self.checkpoints)
+        if self.held_out_episodes is not None:
+            scale = replace(scale, held_out_episodes=self.held_out_episodes)
         if self.workers is not None:
             scale = replace(scale, workers=self.workers)
         if self.image_size is not None:
@@ -749,7 +803,9 @@ def main(cfg: DemoConfig) -> Path:
         device = "cuda" if torch.cuda.is_available() else "cpu"
     if cfg.clean and cfg.out.exists():
         if cfg.out.is_symlink() or not cfg.out.is_dir() or not next(cfg.out.glob("work_*"), None):
-            raise SystemExit(f"error: --clean: {cfg.out} is not a demo output folder (no work_<scale>/ in it): not deleted")
+            raise SystemExit(
+                f"error: --clean: {cfg.out} is not a demo output folder (no work_<scale>/ in it): not deleted"
+            )
         shutil.rmtree(cfg.out)
     start = time.perf_counter()
     if cfg.scale == LEARN:

@@ -78,4 +78,3 @@ def test_resize_refuses_a_dataset_that_is_not_emma(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="not an EMMA dataset"):
         resize_dataset(tmp_path / "other", "test/other", tmp_path / "out", "test/out", HEIGHT)
     assert not (tmp_path / "out").exists()
-

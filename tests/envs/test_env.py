@@ -21,7 +21,7 @@ from lerobot_emma import schema
 from lerobot_emma.embodiment import viperx as vx
 from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
 from lerobot_emma.envs.configs import EmmaEnvConfig, gym_id
-from lerobot_emma.envs.env import EmmaEnv
+from lerobot_emma.envs.env import OUTCOME_LOG, REJECTED_COMMAND, EmmaEnv
 
 _MUJOCO_FROM_OPENCV = np.diag([1.0, -1.0, -1.0])
 
@@ -114,7 +114,7 @@ def test_unicycle_base_is_clamped_and_cannot_slip(physics_env: EmmaEnv, hold_com
     env.reset(seed=2)
     env.sim.data.qpos[[env.sim.model.joint(n).qposadr[0] for n in ("base_x", "base_y", "base_yaw")]] = (-1.5, 1.5, 0.0)
     command = hold_command
-    command[14:] = (5.0, 3.0)  # beyond the TRACER limits
+    command[14:] = (1.05 * MAX_LINEAR_VELOCITY, 1.05 * MAX_ANGULAR_VELOCITY)  # beyond the limits, within the margin
     for _ in range(schema.FPS):  # 1 s
         obs, *_ = env.step(command)
     r = MAX_LINEAR_VELOCITY / MAX_ANGULAR_VELOCITY  # closed-form arc of the clamped command
@@ -147,6 +147,24 @@ def test_bad_action_raises(physics_env: EmmaEnv) -> None:
     physics_env.reset(seed=0)
     with pytest.raises(ValueError, match="16 values"):
         physics_env.step(np.zeros(15))
+
+
+@pytest.mark.parametrize(("index", "value"), [(2, math.nan), (14, 50.0), (15, -math.inf), (6, 100.0)])
+def test_a_rejected_command_ends_the_episode_as_its_own_failure(
+    physics_env: EmmaEnv, hold_command: np.ndarray, caplog: pytest.LogCaptureFixture, index: int, value: float
+) -> None:
+    """NaN, a runaway base or a gripper on a 0-100 scale: not executed, the episode fails as ``rejected_command``."""
+    env = physics_env
+    env.reset(seed=0)
+    before = env.sim.base_pose()
+    command = hold_command.copy()
+    command[index] = value
+    with caplog.at_level("INFO", logger="lerobot_emma.envs.env"):
+        _, _, terminated, truncated, info = env.step(command)
+    assert terminated and not truncated and info["failure"] == REJECTED_COMMAND and not info["is_success"]
+    np.testing.assert_array_equal(env.sim.base_pose(), before)
+    assert schema.ROBOT_COMMAND_NAMES[index] in caplog.text
+    assert OUTCOME_LOG % (0, REJECTED_COMMAND, info["stage"]) in caplog.text  # counted by the evaluation report
 
 
 def test_cameras_render_distinct_views(env: EmmaEnv) -> None:

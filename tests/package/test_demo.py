@@ -38,6 +38,7 @@ LEARN_TINY = [
     "--eval_episode_length=30",
     "--workers=1",
     "--image_size=64",
+    "--held_out_episodes=1",
 ]
 LEARN_FIGURES = ("learning_curve.png", "test_success.png", "ego_pair.png", "loss_emma.png", "loss_control.png")
 
@@ -106,6 +107,8 @@ def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pyte
         "mobile": range(3000, 3001),
         "validation": range(5000, 5001),
         "test": range(9000, 9001),
+        "held_out_human": range(500, 501),
+        "held_out_static": range(2000, 2001),
     }
     assert all(not set(a) & set(b) for a, b in combinations(seeds.values(), 2))
     assert summary["demonstrations"]["static"] == {"recorded": 2, "kept": 1, "not_kept": {"1000": "timeout"}}
@@ -133,8 +136,15 @@ def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pyte
         )
         assert f"| {variant} | {v['training_data']} | step {v['chosen_step']} |" in note_text
         assert f"**{variant}** (step {v['chosen_step']})" in note_text
+        open_loop = v["open_loop_held_out"]  # held-out human data: the hands and navigation heads' errors
+        assert open_loop["checkpoint_step"] == v["chosen_step"] and open_loop["human"]["base_xy_m"] >= 0
+        assert f"| {variant} | {v['chosen_step']} | human |" in note_text
     wall = summary["wall_time_s"]
-    assert wall["total"] == pytest.approx(wall["data"] + wall["training"] + wall["evaluation"]) and wall["training"] > 0
+    assert wall["training"] > 0 and wall["data"] < wall["total"]
+    if wall["concurrent_variants"]:  # side by side: the longer configuration counts, not both
+        assert wall["total"] < wall["data"] + wall["training"] + wall["evaluation"]
+    else:
+        assert wall["total"] == pytest.approx(wall["data"] + wall["training"] + wall["evaluation"])
     assert summary["command"].startswith("lerobot-emma-demo ") and "--scale=learn" in summary["command"]
     assert summary["machine"]["cpu_count"] >= 1 and summary["machine"]["platform"]
     for stage in stages:

@@ -135,7 +135,8 @@ def test_spawned_recorder_workers_die_with_their_killed_command(tmp_path: Path) 
         from tests.package.slow_jobs import watched_sleeper
         if __name__ == "__main__":
             ctx = multiprocessing.get_context("spawn")
-            workers = [ctx.Process(target=watched_sleeper, args=({str(pid_dir)!r}, os.getpid(), 60.0)) for _ in range(2)]
+            args = ({str(pid_dir)!r}, os.getpid(), 60.0)
+            workers = [ctx.Process(target=watched_sleeper, args=args) for _ in range(2)]
             for w in workers:
                 w.start()
             for w in workers:
@@ -154,7 +155,7 @@ def test_recorders_and_demo_clean_replace_only_their_own_outputs(tmp_path: Path)
     (notes / "todo.md").write_text("keep me")
     with pytest.raises(FileExistsError, match="not an Aria recording folder"):
         record_episode(notes, seed=0, config=HumanDemoConfig(render=False), overwrite=True)
-    with pytest.raises(SystemExit, match="not a demo output folder"):
+    with pytest.raises(SystemExit, match="not a demo output"):
         demo.main(demo.DemoConfig(out=notes, scale="tiny", clean=True))
     assert (notes / "todo.md").read_text() == "keep me"
     recording = tmp_path / "rec"

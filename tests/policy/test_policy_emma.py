@@ -326,3 +326,34 @@ def test_backbone_weights_from_local_file_only(tmp_path):
         make_backbone("resnet18", str(tmp_path / "missing.pth"))
     with pytest.raises(ValueError, match="must be a torchvision ResNet"):
         tiny_config(vision_backbone="vit_b_16")
+
+
+@pytest.mark.parametrize("modulate", [True, False])
+@pytest.mark.parametrize("key", [schema.OBS_STATE, schema.OBS_EE_POS, schema.OBS_WAYPOINTS])
+def test_a_non_finite_input_holds_the_arms_and_stops_the_base(tiny_dataset, caplog, modulate, key):
+    """The ablation and the baseline too (no phase modulation): never a NaN command, the key named once."""
+    root, _ = tiny_dataset
+    policy, pre, post, dataset = make_all(root, tiny_config(use_phase_modulation=modulate, n_action_steps=2))
+    with torch.no_grad():  # a base that would drive
+        policy.model.nav_head[-1].bias.copy_(torch.tensor([3.0, 1.0, 2.0]))
+        policy.model.phase_head[-1].bias.fill_(10.0)
+    obs = {k: v for k, v in collate(dataset, [N_FRAMES + 5, N_FRAMES + 9]).items() if k.startswith("observation.")}
+    policy.reset()
+    healthy = post(policy.select_action(pre(dict(obs))))
+    obs[key] = obs[key].clone()
+    obs[key][1, 0] = math.nan
+    policy.reset()
+    if key == schema.OBS_STATE:  # joints unknown: the arms hold the last command; before any, nothing to hold
+        with pytest.raises(ValueError, match=f"{key} is not finite and the policy has sent no command"):
+            policy.select_action(pre(dict(obs)))
+        policy.reset()
+        policy._last_command = healthy
+    held = healthy[1, :14] if key == schema.OBS_STATE else obs[schema.OBS_STATE][1]
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        commands = torch.stack([post(policy.select_action(pre(dict(obs)))) for _ in range(4)])
+    assert torch.isfinite(commands).all()
+    torch.testing.assert_close(commands[0, 0], healthy[0])  # the other sample is unaffected
+    torch.testing.assert_close(commands[:, 1, :14], held.expand(4, 14))
+    np.testing.assert_array_equal(commands[:, 1, 14:].numpy(), 0.0)
+    assert caplog.text.count(f"{key} is not finite") == 1  # said once per episode

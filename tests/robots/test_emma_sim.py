@@ -20,6 +20,7 @@ from lerobot.teleoperators.utils import make_teleoperator_from_config
 import lerobot_emma  # noqa: F401
 from lerobot_emma import robot_observation, schema
 from lerobot_emma.embodiment import rig
+from lerobot_emma.robot_command import CommandRejected
 from lerobot_emma.robots.emma_sim import EmmaSim, EmmaSimConfig
 from lerobot_emma.teleoperators.emma_expert import EmmaExpert, EmmaExpertConfig
 
@@ -73,8 +74,13 @@ def test_expert_teleop_drives_the_sim_robot(robot: EmmaSim, tmp_path: Path) -> N
         sent = robot.send_action(action)
         obs = robot.get_observation()
     assert robot.info["stages_reached"] >= 1  # the glass was picked through the Robot API
-    sent = robot.send_action({**action, "base_linear.vel": 9.0, "base_angular.vel": -9.0})
+    sent = robot.send_action({**action, "base_linear.vel": 1.7, "base_angular.vel": -1.6})  # within the margin
     assert sent["base_linear.vel"] == 1.6 and sent["base_angular.vel"] == -1.5
+    before = robot.env.sim.base_pose()
+    for bad in ({"base_linear.vel": 9.0}, {"left_elbow.pos": float("nan")}):  # the hardware robot's rule
+        with pytest.raises(CommandRejected, match=next(iter(bad))):
+            robot.send_action({**action, **bad})
+    np.testing.assert_array_equal(robot.env.sim.base_pose(), before)  # nothing was executed
     with pytest.raises(KeyError, match="lacks"):
         robot.send_action({"left_waist.pos": 0.0})
     teleop.disconnect()

@@ -28,6 +28,7 @@ from lerobot.utils.feature_utils import build_dataset_frame, hw_to_dataset_featu
 import lerobot_emma  # noqa: F401  (registers the plugin classes)
 from lerobot_emma import robot_observation, schema
 from lerobot_emma.embodiment import rig, viperx
+from lerobot_emma.robot_command import LIMIT_MARGIN, CommandRejected
 from lerobot_emma.robots.emma import EmmaRobotConfig
 from lerobot_emma.robots.emma import sim_devices as sd
 from lerobot_emma.robots.emma.emma import EmmaRobot
@@ -202,9 +203,9 @@ def test_base_command_reaches_the_bus_and_odometry_integrates(robot: EmmaRobot, 
     assert (obs["camera.x.pos"], obs["camera.y.pos"], obs["camera.z.pos"]) == pytest.approx(
         (obs["base.x.pos"] + ego[0], obs["base.y.pos"] + ego[1], ego[2]), abs=1e-5
     )
-    action.update({"base_linear.vel": 9.0, "base_angular.vel": -9.0})
+    action.update({"base_linear.vel": 1.7, "base_angular.vel": -1.6})  # within the margin of the limits
     sent = robot.send_action(action)
-    assert (sent["base_linear.vel"], sent["base_angular.vel"]) == (1.6, -1.5)  # clamped by the driver
+    assert (sent["base_linear.vel"], sent["base_angular.vel"]) == (1.6, -1.5)  # clamped
     assert wait_for(lambda: hw.base.last_command()[1:] == (1.6, -1.5), 0.2)
 
 
@@ -224,7 +225,9 @@ def test_stalled_control_loop_stops_the_base_by_watchdog(robot: EmmaRobot, hw: H
 def test_arm_targets_clamped_to_limits_and_per_step_change(robot: EmmaRobot, hw: Hardware) -> None:
     present = robot.read_joints()
     action = hold_action(robot)
-    action["left_shoulder.pos"] = viperx.ARM_JOINTS[1].lower - 0.2  # beyond the limit, within the margin
+    shoulder = viperx.ARM_JOINTS[1]
+    margin = LIMIT_MARGIN * (shoulder.upper - shoulder.lower)
+    action["left_shoulder.pos"] = shoulder.lower - 0.5 * margin  # beyond the limit, within the margin: clamped
     action["right_elbow.pos"] = float(present[9] + 1.0)  # a 1 rad jump
     sent = robot.send_action(action)
     assert sent["left_shoulder.pos"] == pytest.approx(present[1] - 0.3, abs=TICK)  # max_relative_target 0.3
@@ -239,10 +242,12 @@ def test_arm_targets_clamped_to_limits_and_per_step_change(robot: EmmaRobot, hw:
 @pytest.mark.parametrize(
     ("key", "value", "match"),
     [
-        ("left_elbow.pos", math.nan, "non-finite"),
-        ("base_linear.vel", math.inf, "non-finite"),
-        ("right_waist.pos", 90.0, "out-of-range"),  # degrees by mistake
-        ("left_gripper.pos", 2.0, "out-of-range"),
+        ("left_elbow.pos", math.nan, "left_elbow.pos=nan"),
+        ("base_linear.vel", math.inf, "base_linear.vel=inf"),
+        ("right_waist.pos", 90.0, "right_waist.pos=90"),  # degrees by mistake
+        ("left_gripper.pos", 2.0, "left_gripper.pos=2"),  # a 0-100 scale
+        ("base_linear.vel", 1e6, "base_linear.vel=1e"),  # a runaway base command is not driven at full speed
+        ("base_angular.vel", -1.7, "base_angular.vel=-1.7"),  # limit 1.5 rad/s, clamped up to 1.65
     ],
 )
 def test_bad_action_rejected_arms_hold_base_stops(
@@ -255,9 +260,9 @@ def test_bad_action_rejected_arms_hold_base_stops(
     n_left, n_right = len(hw.left.writes("Goal_Position")), len(hw.right.writes("Goal_Position"))
     bad = dict(action, **{key: value})
     t0 = time.time()
-    with pytest.raises(ValueError, match=match) as info:
+    with pytest.raises(CommandRejected, match="rejected robot command") as info:
         robot.send_action(bad)
-    assert key in str(info.value)
+    assert match in str(info.value)
     assert (len(hw.left.writes("Goal_Position")), len(hw.right.writes("Goal_Position"))) == (n_left, n_right)
     assert wait_for(lambda: hw.base.commands_since(t0) and hw.base.v == 0.0, 0.3)
     assert all(c[1:] == (0.0, 0.0) for c in hw.base.commands_since(t0))

@@ -24,6 +24,7 @@ base poses, clamped to the limits, giving the 16-D ``schema.ROBOT_COMMAND_NAMES`
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import deque
 from pathlib import Path
@@ -55,6 +56,7 @@ from .targets import (
     observation_dim_masks,
 )
 
+logger = logging.getLogger(__name__)
 _S = schema.ACTION_SLICES
 HUMAN, ROBOT = int(schema.Embodiment.HUMAN), int(schema.Embodiment.ROBOT)
 HEADS = ("joints", "ee", "nav", "phase")
@@ -320,6 +322,8 @@ class EmmaPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         self._action_queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
+        self._last_command: Tensor | None = None  # (B, 16), the last command select_action emitted
+        self._warned: set[str] = set()
 
     # ------------------------------------------------------------------ training
     def per_head_losses(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], dict[str, Tensor], Tensor]:
@@ -392,6 +396,7 @@ class EmmaPolicy(PreTrainedPolicy):
         for key in (DECODE_MEAN, DECODE_STD, RAW_STATE):
             if key not in batch:
                 raise KeyError(f"batch lacks {key!r}: run the EMMA preprocessor (policy_preprocessor) first")
+        batch, broken = self._finite_inputs(batch)
         pred = self.model(batch)
         mean, std = batch[DECODE_MEAN].float(), batch[DECODE_STD].float()
         joints = pred["joints"] * std[:, None, _S["joints"]] + mean[:, None, _S["joints"]]
@@ -406,7 +411,43 @@ class EmmaPolicy(PreTrainedPolicy):
             use_phase_modulation=self.config.use_phase_modulation,
         )
         out = torch.from_numpy(commands).to(device=joints.device, dtype=torch.float32)
+        if broken.any():  # hold the arms, stop the base
+            out[broken, :, :14] = self._hold_joints(batch[RAW_STATE].float(), broken)[:, None]
+            out[broken, :, 14:] = 0.0
         return clamp_robot_command(out, self.config.max_linear_velocity, self.config.max_angular_velocity)
+
+    def _finite_inputs(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], Tensor]:
+        """``batch`` with non-finite values zeroed, and (B,) True where such a value sat in a *valid* input.
+
+        Non-finite filler of an invalid dim is harmless (the stems never read it); a non-finite valid input makes
+        that sample hold its arms and stop its base (:meth:`predict_action_chunk`), with one warning per key.
+        """
+        b = batch[schema.OBS_STATE].shape[0]
+        valid = batch[schema.OBS_VALID].float().reshape(b, -1)
+        masks = observation_dim_masks(torch.nan_to_num(valid), 3 * self.config.waypoint_history)
+        out, broken = dict(batch), torch.zeros(b, dtype=torch.bool, device=valid.device)
+        for key, mask in masks.items():
+            x = batch[key].float()
+            finite = torch.isfinite(x)
+            bad = (~finite & (mask > 0.5)).any(dim=-1)
+            if bad.any() and key not in self._warned:
+                self._warned.add(key)
+                logger.warning("EMMA policy: %s is not finite; the arms hold and the base stops until it is", key)
+            broken |= bad
+            out[key] = torch.where(finite, x, torch.zeros_like(x))
+        return out, broken
+
+    def _hold_joints(self, state: Tensor, rows: Tensor) -> Tensor:
+        """Joint targets that hold the arms of ``rows``: the measured joints, else the last command's targets."""
+        hold = state[rows]
+        unknown = ~torch.isfinite(hold).all(dim=-1)
+        if unknown.any():
+            if self._last_command is None or self._last_command.shape[0] != state.shape[0]:
+                raise ValueError(
+                    f"{schema.OBS_STATE} is not finite and the policy has sent no command to hold: cannot hold the arms"
+                )
+            hold[unknown] = self._last_command[rows][unknown, :14].to(hold.dtype)
+        return hold
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor]) -> Tensor:
@@ -415,7 +456,8 @@ class EmmaPolicy(PreTrainedPolicy):
         if len(self._action_queue) == 0:
             chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
-        return self._action_queue.popleft()
+        self._last_command = self._action_queue.popleft()
+        return self._last_command
 
 
 def decode_commands(

@@ -217,6 +217,10 @@ class EmmaRobotCommandStep(ProcessorStep):
                 f"emma_robot_command: action has {action.shape[-1]} dims, expected the "
                 f"{len(schema.ROBOT_COMMAND_NAMES)}-D schema.ROBOT_COMMAND_NAMES command"
             )
+        if not bool(torch.isfinite(action).all()):  # EmmaPolicy holds instead of emitting one; another policy may not
+            columns = torch.nonzero(~torch.isfinite(action))[:, -1].tolist()
+            dims = sorted({schema.ROBOT_COMMAND_NAMES[i] for i in columns})
+            raise ValueError(f"emma_robot_command: the policy emitted non-finite {dims}: refusing to pass it on")
         transition = transition.copy()
         transition[TransitionKey.ACTION] = clamp_robot_command(
             action, self.max_linear_velocity, self.max_angular_velocity

@@ -43,8 +43,6 @@ class EmmaRobotConfig(RobotConfig):
     # Largest change of an arm target per send_action (rad, opening), relative to the present position, as
     # LeRobot's ``max_relative_target``; a dict maps schema joint names (``left_waist`` ...) to caps.
     max_relative_target: float | dict[str, float] | None = 0.1
-    # Targets beyond a joint limit by more than this (rad, or opening units) are rejected, not clamped.
-    action_limit_margin: float = 0.35
     # A shadow servo differing from its primary by more than this (rad) raises ShadowMismatchError.
     shadow_tolerance: float = 0.05
     # "factory": Interbotix factory zero (homing offsets 0); "sleep": measured with the arms held in the sleep pose.
@@ -87,7 +85,7 @@ class EmmaRobotConfig(RobotConfig):
                 raise ValueError(f"emma robot config: rest_pose_{side} {rest} is outside the ViperX joint limits")
         if self.image_size < 16:
             raise ValueError(f"emma robot config: image_size must be >= 16, got {self.image_size}")
-        for name in ("action_limit_margin", "shadow_tolerance", "rest_max_step", "rest_period", "rest_timeout"):
+        for name in ("shadow_tolerance", "rest_max_step", "rest_period", "rest_timeout"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"emma robot config: {name} must be > 0")
         if isinstance(self.max_relative_target, (int, float)) and not self.max_relative_target > 0:

@@ -13,12 +13,13 @@ Features are those of ``emma_sim``, from :mod:`lerobot_emma.embodiment.rig`: obs
 
 Safety, whatever the policy outputs:
 
-* ``send_action`` rejects a missing key, NaN/inf, or a joint target beyond its limit by more than
-  ``action_limit_margin`` with ``ValueError``: nothing is written to the arms (they hold their last goal)
-  and the base is commanded to zero. Accepted targets are clipped to the joint limits and to
-  ``max_relative_target`` per step from the present position; the base command is clamped by the TRACER
-  driver (|v| <= 1.6 m/s, |omega| <= 1.5 rad/s or lower caps), whose watchdog zeroes it when commands stop
-  for ``base.watchdog_timeout`` (default 0.2 s), e.g. when the process hangs or is interrupted.
+* ``send_action`` rejects a missing key or a command that ``lerobot_emma.robot_command.check_command``
+  rejects (NaN/inf, or a value beyond a joint or base limit by more than 5% of its range; the same rule as
+  ``emma_sim`` and the env) with ``ValueError``: nothing is written to the arms (they hold their last goal)
+  and the base is commanded to zero. Accepted commands are clamped to the limits, arm targets also to
+  ``max_relative_target`` per step from the present position, the base command by the TRACER driver to its
+  caps (lowered by config, if so), whose watchdog zeroes it when commands stop for
+  ``base.watchdog_timeout`` (default 0.2 s), e.g. when the process hangs or is interrupted.
 * An arm bus failure (port, timeout, servo error, shadow mismatch), a CAN error or missing TRACER feedback,
   or a camera failure raises a clear error after commanding the base to zero.
 * ``disconnect()`` (also on Ctrl-C through ``lerobot-record``'s ``finally`` or a ``with`` block) stops the
@@ -29,7 +30,6 @@ Safety, whatever the policy outputs:
 from __future__ import annotations
 
 import logging
-import math
 import time
 from functools import cached_property
 from typing import Any
@@ -42,6 +42,7 @@ from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnected
 
 from lerobot_emma import robot_observation, schema
 from lerobot_emma.embodiment import rig
+from lerobot_emma.robot_command import CommandRejected, check_command
 from lerobot_emma.robots.emma.config_emma import EmmaRobotConfig
 from lerobot_emma.robots.emma.viperx_bus import ArmBusError, ViperXArm
 from lerobot_emma.robots.tracer import TracerBase, TracerError
@@ -77,8 +78,6 @@ class EmmaRobot(Robot):
         self.cameras = make_cameras_from_configs(config.cameras)
         self.builder = robot_observation.RobotObservationBuilder(config.rig)
         half = len(schema.JOINT_NAMES) // 2
-        self._lower = np.concatenate([self.arms[s].lower for s in SIDES])
-        self._upper = np.concatenate([self.arms[s].upper for s in SIDES])
         self._slices = {side: slice(i * half, (i + 1) * half) for i, side in enumerate(SIDES)}
 
     def _arm_caps(self, side: str) -> float | dict[str, float] | None:
@@ -209,34 +208,23 @@ class EmmaRobot(Robot):
         return obs
 
     def _validate(self, action: dict[str, Any]) -> tuple[np.ndarray, float, float]:
+        """The action as numbers, checked and clamped by :func:`lerobot_emma.robot_command.check_command`."""
         missing = [k for k in (*JOINT_KEYS, *BASE_KEYS) if k not in action]
         if missing:
             raise ValueError(f"{self}: action is missing {missing}")
-        values = {}
-        bad = []
+        values, bad = [], []
         for key in (*JOINT_KEYS, *BASE_KEYS):
             try:
-                values[key] = float(action[key])
+                values.append(float(action[key]))
             except (TypeError, ValueError):
                 bad.append(f"{key}={action[key]!r}")
-                continue
-            if not math.isfinite(values[key]):
-                bad.append(f"{key}={values[key]}")
         if bad:
-            raise ValueError(f"{self}: rejected non-finite action ({', '.join(bad)}): arms hold, base stopped")
-        q = np.array([values[k] for k in JOINT_KEYS])
-        margin = self.config.action_limit_margin
-        far = (q < self._lower - margin) | (q > self._upper + margin)
-        if far.any():
-            detail = ", ".join(
-                f"{JOINT_KEYS[i]}={q[i]:.4g} (limits [{self._lower[i]:.4g}, {self._upper[i]:.4g}])"
-                for i in np.flatnonzero(far)
-            )
-            raise ValueError(
-                f"{self}: rejected out-of-range action ({detail}; more than action_limit_margin={margin} beyond "
-                "the limit: radians and gripper opening [0, 1] expected): arms hold, base stopped"
-            )
-        return q, values[BASE_KEYS[0]], values[BASE_KEYS[1]]
+            raise ValueError(f"{self}: rejected non-numeric action ({', '.join(bad)}): arms hold, base stopped")
+        try:
+            command = check_command(np.array(values))
+        except CommandRejected as exc:
+            raise CommandRejected(f"{self}: {exc}: arms hold, base stopped") from None
+        return command[:14], float(command[14]), float(command[15])
 
     def send_action(self, action: dict[str, Any]) -> dict[str, float]:
         """Validate, clamp and send the 16-D command; returns the command actually sent."""
