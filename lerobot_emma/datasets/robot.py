@@ -67,8 +67,14 @@ class RobotConvertConfig:
     rig: RigGeometry = field(default_factory=RigGeometry)
     waypoint_history: int = schema.WAYPOINT_HISTORY
     phase_config: PhaseConfig = field(default_factory=PhaseConfig)
+    # Seconds kept after the last change of the command (arm targets or base command); later frames, where the
+    # operator or expert idles once the task is done, are dropped. None keeps every frame. An idle tail looks like
+    # the episode's start to the policy (same pose, same proprioception) and teaches it to stay there.
+    trim_idle_tail_s: float | None = None
 
     def __post_init__(self) -> None:
+        if self.trim_idle_tail_s is not None and not self.trim_idle_tail_s >= 0:
+            raise ValueError(f"trim_idle_tail_s must be >= 0 seconds or None, got {self.trim_idle_tail_s!r}")
         if self.joint_unit not in JOINT_UNITS:
             raise ValueError(f"joint_unit must be one of {JOINT_UNITS}, got {self.joint_unit!r}")
         if self.gripper_unit is not None and self.gripper_unit not in GRIPPER_UNITS:
@@ -109,6 +115,16 @@ def resample_indices(n_source: int, source_fps: float, fps: float) -> np.ndarray
     """Source frame index nearest to each output frame time (same start, same duration)."""
     n_out = int(np.floor((n_source - 1) * fps / source_fps + 1e-9)) + 1
     return np.minimum(np.round(np.arange(n_out) * source_fps / fps).astype(np.int64), n_source - 1)
+
+
+def active_length(command: np.ndarray, fps: float, hold_s: float | None, tolerance: float = 1e-4) -> int:
+    """Frames up to the last change of ``command`` (N, D) plus ``hold_s`` seconds (all of them: ``hold_s`` None)."""
+    n = len(command)
+    if hold_s is None or n < 2:
+        return n
+    changes = np.flatnonzero(np.abs(np.diff(command, axis=0)).max(axis=1) > tolerance)
+    last = int(changes[-1]) + 1 if changes.size else 0
+    return min(n, last + 1 + int(round(hold_s * fps)))
 
 
 def fit_image(image: np.ndarray, shape: tuple[int, int, int], crop: str = "center") -> np.ndarray:
@@ -171,6 +187,8 @@ def build_aloha_episode(path: str | Path, config: RobotConvertConfig | None = No
     episode = read_aloha_episode(path)
     source_fps = config.source_fps or ALOHA_FPS
     idx = resample_indices(len(episode), source_fps, config.fps)
+    commands = episode.action if episode.base_action is None else np.hstack([episode.action, episode.base_action])
+    idx = idx[: active_length(commands[idx], config.fps, config.trim_idle_tail_s)]
     gripper_unit = config.gripper_unit or "normalized"
     joints = to_schema_joints(episode.qpos, config.joint_unit, gripper_unit)
     targets = to_schema_joints(episode.action, config.joint_unit, gripper_unit)
@@ -211,6 +229,7 @@ def build_aloha_episode(path: str | Path, config: RobotConvertConfig | None = No
                     yield {key: frames[k] for key, frames in per_cam.items()}
 
     info = {"fps": config.fps, "source_fps": source_fps, "frames": len(idx), "mobile": mobile}
+    info["idle_tail_frames_dropped"] = len(resample_indices(len(episode), source_fps, config.fps)) - len(idx)
     return Episode(source=str(episode.path), task=config.task, arrays=arrays, images=images, info=info)
 
 
@@ -285,7 +304,8 @@ def build_lerobot_episode(
     task_index = int(np.asarray(table["task_index"])[0])
     task = str(dataset.meta.tasks.index[task_index])
     src_fps = int(dataset.meta.fps)
-    idx = resample_indices(len(state), src_fps, config.fps)
+    resampled = resample_indices(len(state), src_fps, config.fps)
+    idx = resampled[: active_length(command[resampled], config.fps, config.trim_idle_tail_s)]
     parts = split_robot_state(state)
     gripper_unit = config.gripper_unit or "normalized"
     joints = to_schema_joints(parts[schema.OBS_STATE], config.joint_unit, gripper_unit)
@@ -309,4 +329,5 @@ def build_lerobot_episode(
             yield {key: fit_image(frames[i], shape, crop) for key, frames in decoded.items()}
 
     info = {"fps": config.fps, "source_fps": src_fps, "frames": len(idx), "mobile": mobile}
+    info["idle_tail_frames_dropped"] = len(resampled) - len(idx)
     return Episode(source=f"{root} episode {episode_index}", task=task, arrays=arrays, images=images, info=info)

@@ -110,8 +110,8 @@ SCALES = {
     # Cameras at the CPU preset's 64 px from the start: rendering three 224-px cameras was the recorder's and the
     # evaluation's largest cost, and the policy resizes to 64 px anyway.
     "learn": Scale(
-        *(40, 50, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
-        *(3, 5, 2, 64, 5),
+        *(40, 50, 50, 20.0, 40.0, 4000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
+        *(2, 5, 2, 64, 5),
     ),
 }
 LEARN = "learn"

@@ -15,6 +15,7 @@ from lerobot_emma import schema, testing
 from lerobot_emma.datasets.aloha_hdf5 import AlohaFormatError, read_aloha_episode
 from lerobot_emma.datasets.robot import (
     RobotConvertConfig,
+    active_length,
     build_aloha_episode,
     build_lerobot_episode,
     fit_image,
@@ -251,3 +252,28 @@ def test_cli_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(SystemExit, match="--episode_indices selects episodes of --lerobot_root"):
         convert(monkeypatch, f"--episodes={bad}", "--episode_indices=[0]", out)
     assert not (tmp_path / "out").exists()
+
+
+def test_active_length_keeps_the_last_command_change_plus_the_hold() -> None:
+    command = np.zeros((100, 3))
+    command[:, 0] = np.minimum(np.arange(100), 39) / 39  # moves until frame 39, then holds there
+    assert active_length(command, fps=30, hold_s=None) == 100
+    assert active_length(command, fps=30, hold_s=0.5) == 40 + 15
+    assert active_length(command, fps=30, hold_s=10.0) == 100
+    assert active_length(np.zeros((100, 3)), fps=30, hold_s=0.0) == 1  # never moved: the first frame
+
+
+def test_idle_tail_is_trimmed_when_asked(tmp_path: Path) -> None:
+    """The expert idles once the task is done: those frames look like the start and are dropped on request."""
+    path = testing.write_aloha_hdf5(tmp_path / "episode_0.hdf5", n=100, compressed=False)
+    with h5py.File(path, "r+") as f:
+        f["/action"][60:] = f["/action"][60]  # the operator holds from source frame 60 (50 Hz)
+    full = build_aloha_episode(path, RobotConvertConfig(image_height=32, image_width=32))
+    trimmed = build_aloha_episode(path, RobotConvertConfig(image_height=32, image_width=32, trim_idle_tail_s=0.2))
+    assert full.info["idle_tail_frames_dropped"] == 0 and full.num_frames == 60
+    # last change at source frame 60 = output frame 36 (30 fps), plus 0.2 s = 6 frames
+    assert trimmed.num_frames == 36 + 1 + 6 and trimmed.info["idle_tail_frames_dropped"] == 60 - 43
+    np.testing.assert_array_equal(trimmed.arrays[schema.ACTION], full.arrays[schema.ACTION][:43])
+    assert len(list(trimmed.images())) == 43
+    with pytest.raises(ValueError, match="trim_idle_tail_s must be >= 0"):
+        RobotConvertConfig(trim_idle_tail_s=-1.0)
