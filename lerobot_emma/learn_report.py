@@ -254,8 +254,8 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
             "episode_length_steps": run.eval_episode_length,
             "episode_s": run.eval_episode_length / run.fps,
             "task_time_limit_s": run.task_time_limit_s,
-            "flags": f"--env.type=emma --env.task={run.task} --env.episode_length={run.eval_episode_length} "
-            "--eval.batch_size=1",
+            "flags": f"--env.type=emma --env.task={run.task} --env.image_size={run.scale['image_size']} "
+            f"--env.episode_length={run.eval_episode_length} --eval.batch_size=1",
         },
         "checkpoint_rule": CHECKPOINT_RULE,
         "reference": reference.name,

@@ -146,6 +146,7 @@ def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pyte
     else:
         assert wall["total"] == pytest.approx(wall["data"] + wall["training"] + wall["evaluation"])
     assert summary["command"].startswith("lerobot-emma-demo ") and "--scale=learn" in summary["command"]
+    assert "--env.image_size=64" in summary["evaluation"]["flags"]  # the re-evaluation command is the protocol's
     assert summary["machine"]["cpu_count"] >= 1 and summary["machine"]["platform"]
     for stage in stages:
         assert f"| {stage} |" in note_text
