@@ -46,8 +46,8 @@ from lerobot.utils.constants import POLICY_POSTPROCESSOR_DEFAULT_NAME, POLICY_PR
 from torch import Tensor
 
 from lerobot_emma import robot_observation, schema
-from lerobot_emma.embodiment import viperx
 from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
+from lerobot_emma.robot_command import COMMAND_LOWER, COMMAND_UPPER
 
 from .configuration_emma import EmmaConfig
 from .stats import compute_source_stats, resolve_source_stats
@@ -243,8 +243,8 @@ def clamp_robot_command(
 
     Bounds are rounded inwards to the command's dtype, so a float32 command read back as float64 stays within.
     """
-    lower = np.concatenate([viperx.ARM_JOINT_LOWER, [0.0]] * 2 + [[-max_v, -max_omega]])
-    upper = np.concatenate([viperx.ARM_JOINT_UPPER, [1.0]] * 2 + [[max_v, max_omega]])
+    lower, upper = COMMAND_LOWER.copy(), COMMAND_UPPER.copy()
+    lower[14:], upper[14:] = (-max_v, -max_omega), (max_v, max_omega)
     lo = torch.as_tensor(lower, dtype=command.dtype, device=command.device)
     hi = torch.as_tensor(upper, dtype=command.dtype, device=command.device)
     lo_exact = torch.as_tensor(lower, device=command.device)
