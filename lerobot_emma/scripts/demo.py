@@ -97,6 +97,7 @@ class Scale:
     workers: int = 1  # processes of the sim recorder, the converters and the resize tool
     image_size: int = schema.IMAGE_SHAPE[0]  # camera resolution of the recordings, datasets and evaluation env
     held_out_episodes: int = 0  # learn: held-out human and static demonstrations (open-loop chunk errors)
+    trim_idle_tail_s: float | None = None  # robot converter: keep this long after the expert's last command change
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
@@ -108,10 +109,11 @@ SCALES = {
     ),
     # eval_episodes: the test seeds; "control": trained on static + mobile robot data, no human data.
     # Cameras at the CPU preset's 64 px from the start: rendering three 224-px cameras was the recorder's and the
-    # evaluation's largest cost, and the policy resizes to 64 px anyway.
+    # evaluation's largest cost, and the policy resizes to 64 px anyway. Robot episodes end 0.5 s after the expert's
+    # last command change: the fixed-length recordings' idle tails were 36% of the frames and taught standing still.
     "learn": Scale(
-        *(40, 50, 50, 20.0, 40.0, 4000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
-        *(2, 5, 2, 64, 5),
+        *(40, 50, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
+        *(3, 5, 2, 64, 5, 0.5),
     ),
 }
 LEARN = "learn"
@@ -257,6 +259,8 @@ class Pipeline:
         cmd += [f"--output={out}", f"--repo_id=local/emma_{out.name}", f"--convert.task={TASK_TEXT}"]
         cmd += self.image_flags()
         cmd += [f"--num_workers={self.workers}"]
+        if self.scale.trim_idle_tail_s is not None:
+            cmd.append(f"--convert.trim_idle_tail_s={self.scale.trim_idle_tail_s}")
         title = f"convert {raw.name.removeprefix('raw_')} episodes"
         if episode_indices is not None:
             cmd.append(f"--episode_indices=[{','.join(map(str, episode_indices))}]")
