@@ -141,9 +141,7 @@ class Pipeline:
 
     def run(self, title: str, cmd: list[str], done: Path, log: Path | None = None) -> None:
         """Echo and run one command (output streamed, and written to ``log`` as it comes) unless ``done`` exists."""
-        with self._lock:
-            self.step += 1
-            step = self.step
+        step = self._next_step()
         printable = shlex.join(cmd).replace(str(BIN) + "/", "")
         if done.exists():
             print(f"[{step}] {title}: reusing {done}", flush=True)
@@ -167,10 +165,19 @@ class Pipeline:
             raise SystemExit(f"demo: stage '{title}' failed (exit {proc.returncode}); rerun it with:\n  {printable}")
         if not done.exists():
             raise SystemExit(f"demo: stage '{title}' finished but did not write {done}")
+        self._record_time(title, start)
+        print(f"[{step}] {title}: done in {self.timings[title]:.0f} s", flush=True)
+
+    def _next_step(self) -> int:
+        with self._lock:
+            self.step += 1
+            return self.step
+
+    def _record_time(self, title: str, start: float) -> None:
+        """Store the stage's wall time since ``start`` (``time.perf_counter``) in ``timings.json``."""
         with self._lock:
             self.timings[title] = time.perf_counter() - start
             self._timings_file.write_text(json.dumps(self.timings, indent=2))
-        print(f"[{step}] {title}: done in {self.timings[title]:.0f} s", flush=True)
 
     # -- stage 1: demonstrations -------------------------------------------------------------------------
     def record_human(self, seed: int = 0, episodes: int | None = None, name: str = "human") -> Path:
@@ -353,9 +360,7 @@ class Pipeline:
     def open_loop(self, name: str, checkpoint: Path, dataset: Path) -> dict:
         """Open-loop chunk errors of ``checkpoint`` on ``dataset`` (:mod:`~lerobot_emma.policies.emma.open_loop`)."""
         done = self.work / f"open_loop_{name}.json"
-        with self._lock:
-            self.step += 1
-            step = self.step
+        step = self._next_step()
         if done.exists():
             print(f"[{step}] open-loop chunk errors of {name}: reusing {done}", flush=True)
             return load_json(done)
@@ -364,9 +369,7 @@ class Pipeline:
         errors = {"checkpoint_step": int(checkpoint.parent.name), "dataset": dataset.name}
         errors |= open_loop_errors(checkpoint, dataset, f"local/emma_{dataset.name}")
         done.write_text(json.dumps(errors, indent=2))
-        with self._lock:
-            self.timings[f"evaluate {name} open-loop"] = time.perf_counter() - start
-            self._timings_file.write_text(json.dumps(self.timings, indent=2))
+        self._record_time(f"evaluate {name} open-loop", start)
         return errors
 
     def evaluate(
@@ -767,34 +770,26 @@ class DemoConfig:
     def resolved_scale(self) -> Scale:
         """``SCALES[scale]`` with the overrides applied."""
         scale = SCALES[self.scale]
-        if self.trials is not None:
-            scale = replace(scale, eval_episodes=self.trials)
-        if self.steps is not None:
-            scale = replace(scale, steps=self.steps)
         if self.episodes is not None:
             n = self.episodes
             scale = replace(
                 scale, human_episodes=n, robot_episodes=n, mobile_episodes=n if scale.mobile_episodes else 0
             )
-        if self.static_episodes is not None:
-            scale = replace(scale, robot_episodes=self.static_episodes)
         if self.episode_seconds is not None:
             scale = replace(scale, robot_episode_s=self.episode_seconds, mobile_episode_s=self.episode_seconds)
-        if self.mobile_episode_seconds is not None:
-            scale = replace(scale, mobile_episode_s=self.mobile_episode_seconds)
-        if self.eval_episode_length is not None:
-            scale = replace(scale, eval_episode_length=self.eval_episode_length)
-        if self.validation_trials is not None:
-            scale = replace(scale, validation_episodes=self.validation_trials)
-        if self.checkpoints is not None:
-            scale = replace(scale, checkpoints=self.checkpoints)
-        if self.held_out_episodes is not None:
-            scale = replace(scale, held_out_episodes=self.held_out_episodes)
-        if self.workers is not None:
-            scale = replace(scale, workers=self.workers)
-        if self.image_size is not None:
-            scale = replace(scale, image_size=self.image_size)
-        return scale
+        overrides = {  # Scale field -> the option that overrides it (after --episodes and --episode_seconds)
+            "eval_episodes": self.trials,
+            "steps": self.steps,
+            "robot_episodes": self.static_episodes,
+            "mobile_episode_s": self.mobile_episode_seconds,
+            "eval_episode_length": self.eval_episode_length,
+            "validation_episodes": self.validation_trials,
+            "checkpoints": self.checkpoints,
+            "held_out_episodes": self.held_out_episodes,
+            "workers": self.workers,
+            "image_size": self.image_size,
+        }
+        return replace(scale, **{field: value for field, value in overrides.items() if value is not None})
 
 
 @parser.wrap()

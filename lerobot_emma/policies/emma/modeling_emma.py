@@ -46,15 +46,7 @@ from lerobot_emma.phase_control import arm_hold_mask, modulate_navigation
 
 from .configuration_emma import EmmaConfig
 from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, clamp_robot_command
-from .targets import (
-    FLAG_BASE,
-    FLAG_EE_LEFT,
-    FLAG_EE_RIGHT,
-    FLAG_JOINTS,
-    FLAG_PHASE,
-    embodiment_index,
-    observation_dim_masks,
-)
+from .targets import HEAD_SLICES, embodiment_index, head_masks, observation_dim_masks
 
 logger = logging.getLogger(__name__)
 _S = schema.ACTION_SLICES
@@ -336,26 +328,14 @@ class EmmaPolicy(PreTrainedPolicy):
             )
         pred = self.model(batch)
         emb = embodiment_index(batch[schema.OBS_EMBODIMENT]).to(targets.device)
-        robot = (emb == ROBOT).to(targets.dtype)[:, None, None]
-        human = (emb == HUMAN).to(targets.dtype)[:, None, None]
-        flag = {i: targets[..., i : i + 1] for i in (FLAG_JOINTS, FLAG_EE_LEFT, FLAG_EE_RIGHT, FLAG_BASE, FLAG_PHASE)}
-        ee_mask = torch.cat([flag[FLAG_EE_LEFT].expand(-1, -1, 3), flag[FLAG_EE_RIGHT].expand(-1, -1, 3)], -1)
-        terms = {
-            "joints": (
-                (pred["joints"] - targets[..., _S["joints"]]).abs(),
-                flag[FLAG_JOINTS].expand(-1, -1, 14) * robot,
-            ),
-            "ee": ((pred["ee"] - targets[..., _S["ee_world"]]).abs(), ee_mask * human),
-            "nav": ((pred["nav"] - targets[..., _S["base_pose"]]).abs(), flag[FLAG_BASE].expand(-1, -1, 3)),
-            "phase": (
-                F.binary_cross_entropy_with_logits(pred["phase"], targets[..., _S["phase"]][..., 0], reduction="none")[
-                    ..., None
-                ],
-                flag[FLAG_PHASE],
-            ),
-        }
+        masks = head_masks(targets, emb)
+        errors = {head: (pred[head] - targets[..., HEAD_SLICES[head]]).abs() for head in ("joints", "ee", "nav")}
+        errors["phase"] = F.binary_cross_entropy_with_logits(
+            pred["phase"], targets[..., _S["phase"]][..., 0], reduction="none"
+        )[..., None]
         losses, active = {}, {}
-        for head, (err, mask) in terms.items():
+        for head, err in errors.items():
+            mask = masks[head]
             count = mask.sum(dim=(1, 2))
             losses[head] = (err * mask).sum(dim=(1, 2)) / count.clamp_min(1.0)
             active[head] = (count > 0).to(err.dtype)

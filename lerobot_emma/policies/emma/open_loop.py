@@ -18,12 +18,9 @@ from tqdm.auto import tqdm
 from lerobot_emma import schema
 
 from .processor_emma import DECODE_STD
-from .targets import FLAG_BASE, FLAG_EE_LEFT, FLAG_EE_RIGHT, FLAG_JOINTS, FLAG_PHASE, SOURCES, embodiment_index
+from .targets import HEAD_SLICES, SOURCES, embodiment_index, head_masks
 
-_S = schema.ACTION_SLICES
 _ARM = [i for i in range(len(schema.JOINT_NAMES)) if i not in schema.GRIPPER_INDICES]
-#: Heads trained on one source only (as in ``EmmaPolicy.per_head_losses``); the others on every valid target.
-HEAD_SOURCE = {"joints": "robot", "ee": "human"}
 #: Reported quantities: name -> (head, dims of the head's output).
 QUANTITIES = {
     "arm_joints_rad": ("joints", _ARM),
@@ -86,29 +83,22 @@ def _accumulate(sums: dict, pred: dict[str, torch.Tensor], batch: dict) -> None:
     targets = batch[schema.ACTION].float()
     std = batch[DECODE_STD].float()[:, None, :]  # metric |error| = normalized |error| x the source's std
     emb = embodiment_index(batch[schema.OBS_EMBODIMENT])
-    flags = {
-        "joints": targets[..., FLAG_JOINTS : FLAG_JOINTS + 1].expand(-1, -1, 14),
-        "ee": torch.cat([targets[..., f : f + 1].expand(-1, -1, 3) for f in (FLAG_EE_LEFT, FLAG_EE_RIGHT)], dim=-1),
-        "nav": targets[..., FLAG_BASE : FLAG_BASE + 1].expand(-1, -1, 3),
-    }
-    slices = {"joints": _S["joints"], "ee": _S["ee_world"], "nav": _S["base_pose"]}
+    masks = head_masks(targets, emb)  # the loss's masks: valid targets of the heads each source trains
     for s, source in enumerate(SOURCES):
         rows = emb == s
         if not bool(rows.any()):
             continue
         for name, (head, dims) in QUANTITIES.items():
-            if HEAD_SOURCE.get(head, source) != source:
-                continue
-            err = (pred[head].float()[rows] - targets[rows][..., slices[head]]).abs() * std[rows][..., slices[head]]
-            mask = flags[head][rows]
-            err, mask = err[..., dims], mask[..., dims]
+            cut = HEAD_SLICES[head]
+            err = (pred[head].float()[rows] - targets[rows][..., cut]).abs() * std[rows][..., cut]
+            err, mask = err[..., dims], masks[head][rows][..., dims]
             if float(mask.sum()) > 0:
                 acc = sums.setdefault((source, name), [0.0, 0.0])
                 acc[0] += float((err * mask).sum())
                 acc[1] += float(mask.sum())
-        valid = targets[rows][..., FLAG_PHASE]
+        valid = masks["phase"][rows][..., 0]
         if float(valid.sum()) > 0:
-            label = targets[rows][..., _S["phase"]][..., 0] > 0.5
+            label = targets[rows][..., HEAD_SLICES["phase"]][..., 0] > 0.5
             right = ((pred["phase"].float()[rows] > 0.0) == label).float()
             acc = sums.setdefault((source, "phase_accuracy"), [0.0, 0.0])
             acc[0] += float((right * valid).sum())

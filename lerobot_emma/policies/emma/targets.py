@@ -136,6 +136,31 @@ def action_dim_mask(targets: Tensor) -> Tensor:
     return targets[..., list(QUANTITY_FLAGS)]
 
 
+#: Each prediction head's dims of the model chunk.
+HEAD_SLICES: dict[str, slice] = {
+    "joints": _S["joints"],
+    "ee": _S["ee_world"],
+    "nav": _S["base_pose"],
+    "phase": _S["phase"],
+}
+#: Heads supervised by one embodiment only (joint targets are the robot's, hand targets the human's); the other
+#: heads by every sample with a valid target.
+HEAD_EMBODIMENT: dict[str, int] = {"joints": int(schema.Embodiment.ROBOT), "ee": int(schema.Embodiment.HUMAN)}
+
+
+def head_masks(targets: Tensor, embodiment: Tensor) -> dict[str, Tensor]:
+    """(B, K, head dims) 1 where a head is supervised: its target is valid and the sample's embodiment trains it.
+
+    ``embodiment`` is :func:`embodiment_index` (B,). The loss and the open-loop errors use these same masks.
+    """
+    dims = action_dim_mask(targets)
+    masks = {head: dims[..., s] for head, s in HEAD_SLICES.items() if head != "phase"}
+    masks["phase"] = targets[..., FLAG_PHASE : FLAG_PHASE + 1]
+    for head, source in HEAD_EMBODIMENT.items():
+        masks[head] = masks[head] * (embodiment == source).to(targets.dtype)[:, None, None]
+    return masks
+
+
 def observation_dim_masks(valid: Tensor, n_waypoint_values: int) -> dict[str, Tensor]:
     """Per-dim validity (..., D) of the normalized observation keys from ``observation.valid`` (..., 5)."""
     lead = valid.shape[:-1]
