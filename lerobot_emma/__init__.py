@@ -8,3 +8,6 @@ Importing this package registers every plugin class it provides with LeRobot (po
 __version__ = "0.1.0"
 
 from lerobot_emma import envs, policies, robots, teleoperators  # noqa: E402, F401  (registration side effects)
+from lerobot_emma.lerobot_compat import quiet_decoder_fallback  # noqa: E402
+
+quiet_decoder_fallback()

@@ -16,6 +16,9 @@ interface but needs two things LeRobot 0.6.1 offers no public hook for:
 Training reads a third internal: :func:`use_column_queries` replaces ``DatasetReader._query_hf_dataset`` (the
 ``action`` chunk query) by one that reads only the queried column, which the EMMA policy installs.
 
+:func:`quiet_decoder_fallback` shortens a LeRobot log record: ``get_safe_default_video_backend`` warns with the whole
+torchcodec loading traceback (about 100 lines, once per dataset opened) when FFmpeg's shared libraries are absent.
+
 Importing this module checks the installed LeRobot version (:func:`check_lerobot_version`). Any further use of
 LeRobot internals belongs here too, so that a LeRobot upgrade means reviewing this one file.
 """
@@ -23,6 +26,7 @@ LeRobot internals belongs here too, so that a LeRobot upgrade means reviewing th
 from __future__ import annotations
 
 import importlib.metadata
+import logging
 import queue
 import tempfile
 import threading
@@ -39,6 +43,34 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.datasets.video_utils import StreamingVideoEncoder
 
 LEROBOT_VERSION = "0.6.1"  # the version whose internals this module was written against
+
+
+DECODER_LOGGER = "lerobot.utils.import_utils"  # the logger of get_safe_default_video_backend
+TORCHCODEC_HELP = "README, 'Video decoding', says how to enable torchcodec"
+
+
+class _DecoderFallbackFilter(logging.Filter):
+    """LeRobot's "falling back to 'pyav'" warning as one line, said once per process."""
+
+    said = False
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        if "falling back to 'pyav'" not in message.lower():
+            return True
+        if _DecoderFallbackFilter.said:
+            return False
+        _DecoderFallbackFilter.said = True
+        reason = "cannot load its FFmpeg libraries" if "cannot be loaded" in message else "is not installed"
+        record.msg, record.args = f"video decoding with pyav: torchcodec {reason} ({TORCHCODEC_HELP})", ()
+        return True
+
+
+def quiet_decoder_fallback() -> None:
+    """Install the one-line decoder-fallback message on LeRobot's logger (idempotent)."""
+    logger = logging.getLogger(DECODER_LOGGER)
+    if not any(isinstance(f, _DecoderFallbackFilter) for f in logger.filters):
+        logger.addFilter(_DecoderFallbackFilter())
 
 
 class LeRobotVersionError(RuntimeError):

@@ -57,12 +57,25 @@ def recover_stale_staging(output: Path) -> None:
         shutil.rmtree(path, ignore_errors=True)
 
 
+class OutputLocationError(ValueError):
+    """An output that cannot be created where it was asked for (parent is a file, no permission, ...)."""
+
+
 def new_staging_dir(output: Path) -> Path:
     """A new empty staging folder beside ``output``, after recovering what dead runs on ``output`` left."""
-    output.parent.mkdir(parents=True, exist_ok=True)
-    recover_stale_staging(output)
-    staging = output.parent / f".{output.name}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    staging.mkdir()
+    try:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        recover_stale_staging(output)
+        staging = output.parent / f".{output.name}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        staging.mkdir()
+    except OSError as exc:
+        blocker = next((p for p in output.parents if p.exists()), None)
+        reason = (
+            f"{blocker} is a file, not a folder"
+            if blocker is not None and not blocker.is_dir()
+            else f"{exc.strerror or exc}: {exc.filename or output.parent}"
+        )
+        raise OutputLocationError(f"{output}: cannot create the output there ({reason})") from None
     return staging
 
 

@@ -26,15 +26,20 @@ class CommandRejected(ValueError):
     """A robot command that is not finite or too far beyond a limit; nothing of it was executed."""
 
 
+def beyond_limits(values: np.ndarray, margin: float = LIMIT_MARGIN) -> np.ndarray:
+    """(..., 16) True where a command value is not finite or beyond its limit by more than ``margin`` of its range."""
+    slack = margin * (COMMAND_UPPER - COMMAND_LOWER)
+    with np.errstate(invalid="ignore"):
+        return ~np.isfinite(values) | (values < COMMAND_LOWER - slack) | (values > COMMAND_UPPER + slack)
+
+
 def check_command(command: np.ndarray, margin: float = LIMIT_MARGIN) -> np.ndarray:
     """The command clamped to the limits (float64, shape (16,)), or :class:`CommandRejected` (ValueError: shape)."""
     values = np.asarray(command, dtype=np.float64).reshape(-1)
     names = schema.ROBOT_COMMAND_NAMES
     if values.shape != (len(names),):
         raise ValueError(f"robot command must have {len(names)} values {names}, got shape {values.shape}")
-    slack = margin * (COMMAND_UPPER - COMMAND_LOWER)
-    with np.errstate(invalid="ignore"):
-        bad = ~np.isfinite(values) | (values < COMMAND_LOWER - slack) | (values > COMMAND_UPPER + slack)
+    bad = beyond_limits(values, margin)
     if bad.any():
         detail = ", ".join(
             f"{names[i]}={values[i]:.4g} (limits [{COMMAND_LOWER[i]:.4g}, {COMMAND_UPPER[i]:.4g}])"

@@ -140,6 +140,10 @@ def read_aloha_episode(path: str | Path) -> AlohaEpisode:
                 raise AlohaFormatError(
                     f"{path}: /observations/images/{cam} has shape {data.shape}, expected (T, H, W, 3) uint8"
                 )
+            if data.dtype != np.uint8:  # a float frame cast to uint8 is black: refuse instead of guessing its scale
+                raise AlohaFormatError(
+                    f"{path}: /observations/images/{cam} is {data.dtype}, expected uint8 (RGB 0-255, or JPEG bytes)"
+                )
             shapes[cam] = data.shape[1:]
         if compressed and "/compress_len" in f:
             lengths = f["/compress_len"]

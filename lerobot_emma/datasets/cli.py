@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import json
 import logging
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_emma.datasets.writer import (
-    ConversionError,
     Job,
     WriteOptions,
     convert_jobs,
@@ -64,23 +62,18 @@ class ConvertOutputConfig:
 def run_conversion(
     cfg: ConvertOutputConfig, jobs: Sequence[Job], fps: int, image_shape: tuple[int, int, int], fovy_deg: float = 90.0
 ) -> dict:
-    """Convert, optionally preview and push, print the summary; exits with a one-line error for bad input."""
+    """Convert, optionally preview and push, print the summary (bad input: ``ConversionError`` or ``ValueError``)."""
     options = WriteOptions(fps=fps, image_shape=image_shape, vcodec=cfg.vcodec, streaming=cfg.streaming)
-    try:
-        with quiet_lerobot_logs():
-            summary = convert_jobs(
-                jobs, cfg.output, cfg.repo_id, options, cfg.num_workers, cfg.overwrite, progress=not cfg.quiet
-            )
-        png = cfg.preview_path()
-        if png is not None:
-            from lerobot_emma.datasets.preview import save_preview
+    with quiet_lerobot_logs():
+        summary = convert_jobs(jobs, cfg.output, cfg.repo_id, options, cfg.num_workers, cfg.overwrite, not cfg.quiet)
+    png = cfg.preview_path()
+    if png is not None:
+        from lerobot_emma.datasets.preview import save_preview
 
-            summary["preview"] = str(save_preview(cfg.output, png, cfg.repo_id, fovy_deg=fovy_deg))
-        if cfg.push_to_hub:
-            push_to_hub(cfg.output, cfg.repo_id, private=cfg.private)
-            summary["pushed"] = cfg.repo_id
-    except (ConversionError, FileNotFoundError, ValueError) as exc:
-        sys.exit(f"error: {exc}")
+        summary["preview"] = str(save_preview(cfg.output, png, cfg.repo_id, fovy_deg=fovy_deg))
+    if cfg.push_to_hub:
+        push_to_hub(cfg.output, cfg.repo_id, private=cfg.private)
+        summary["pushed"] = cfg.repo_id
     if len(jobs) > 20:
         summary.pop("episode_info", None)
     print(json.dumps(summary, indent=1, default=str))

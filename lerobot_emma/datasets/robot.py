@@ -41,6 +41,7 @@ from lerobot_emma.embodiment import viperx
 from lerobot_emma.embodiment.rig import RigGeometry, grippers_in_base, world_T_base
 from lerobot_emma.geometry import integrate_unicycle, transform_points
 from lerobot_emma.phase import PhaseConfig, identify_phases
+from lerobot_emma.robot_command import COMMAND_LOWER, COMMAND_UPPER, LIMIT_MARGIN, beyond_limits
 from lerobot_emma.robot_observation import ROBOT_STATE_NAMES, RobotObservationBuilder, split_robot_state
 
 logger = logging.getLogger(__name__)
@@ -89,25 +90,61 @@ class RobotConvertConfig:
         return (self.image_height, self.image_width, 3)
 
 
-def to_schema_joints(joints: np.ndarray, joint_unit: str = "rad", gripper_unit: str = "normalized") -> np.ndarray:
-    """(N, 14) joints in the source units -> radians and a normalized gripper opening."""
+UNIT_HINT = (
+    "joints must be radians (--convert.joint_unit=deg converts degrees), grippers a normalized opening "
+    f"(--convert.gripper_unit={'|'.join(GRIPPER_UNITS[1:])} converts the others), the base command m/s and rad/s"
+)
+
+
+def check_ranges(source: str, key: str, joints: np.ndarray, base_command: np.ndarray | None = None) -> None:
+    """Refuse schema-unit values beyond the robot's limits by more than ``robot_command.LIMIT_MARGIN`` of the range.
+
+    So far out is a unit mistake (degrees stored as radians, a 0-100 gripper, a runaway base), not noise: the
+    error names the source, the column, the first such frame and the option that converts the unit.
+    """
+    n = len(joints)
+    values = np.zeros((n, len(schema.ROBOT_COMMAND_NAMES)))
+    values[:, : len(schema.JOINT_NAMES)] = joints
+    if base_command is not None:
+        values[:, len(schema.JOINT_NAMES) :] = base_command
+    bad = beyond_limits(values)
+    if not bad.any():
+        return
+    row, col = (int(i) for i in np.argwhere(bad)[0])
+    name = schema.ROBOT_COMMAND_NAMES[col]
+    raise ValueError(
+        f"{source}: {key} {name} = {values[row, col]:.4g} at frame {row} is beyond its limits "
+        f"[{COMMAND_LOWER[col]:.4g}, {COMMAND_UPPER[col]:.4g}] by more than {100 * LIMIT_MARGIN:.0f}% of the range "
+        f"(in {int(bad.any(axis=1).sum())} of {n} frames): {UNIT_HINT}"
+    )
+
+
+def to_schema_joints(
+    joints: np.ndarray,
+    joint_unit: str = "rad",
+    gripper_unit: str = "normalized",
+    source: str = "input",
+    key: str = "joints",
+) -> np.ndarray:
+    """(N, 14) joints in the source units -> radians and a normalized gripper opening: range-checked
+    (:func:`check_ranges`, the error names ``source`` and ``key``), then the grippers clipped to [0, 1]."""
     out = np.array(joints, dtype=np.float64)
     arm = [i for i in range(len(schema.JOINT_NAMES)) if i not in schema.GRIPPER_INDICES]
     grip = list(schema.GRIPPER_INDICES)
     if joint_unit == "deg":
         out[:, arm] = np.radians(out[:, arm])
     g = out[:, grip]
-    if gripper_unit == "normalized":
-        g = np.clip(g, 0.0, 1.0)
-    elif gripper_unit == "range_0_100":
-        g = np.clip(g / 100.0, 0.0, 1.0)
+    if gripper_unit == "range_0_100":
+        g = g / 100.0
     elif gripper_unit == "joint_rad":
         g = viperx.gripper_opening_from_joint(np.radians(g) if joint_unit == "deg" else g)
     elif gripper_unit == "finger_m":
         g = viperx.gripper_opening_from_finger_position(g)
-    else:
+    elif gripper_unit != "normalized":
         raise ValueError(f"unknown gripper unit {gripper_unit!r}")
     out[:, grip] = g
+    check_ranges(source, key, out)
+    out[:, grip] = np.clip(out[:, grip], 0.0, 1.0)
     return out
 
 
@@ -190,8 +227,10 @@ def build_aloha_episode(path: str | Path, config: RobotConvertConfig | None = No
     commands = episode.action if episode.base_action is None else np.hstack([episode.action, episode.base_action])
     idx = idx[: active_length(commands[idx], config.fps, config.trim_idle_tail_s)]
     gripper_unit = config.gripper_unit or "normalized"
-    joints = to_schema_joints(episode.qpos, config.joint_unit, gripper_unit)
-    targets = to_schema_joints(episode.action, config.joint_unit, gripper_unit)
+    joints = to_schema_joints(episode.qpos, config.joint_unit, gripper_unit, str(episode.path), "/observations/qpos")
+    targets = to_schema_joints(episode.action, config.joint_unit, gripper_unit, str(episode.path), "/action")
+    if episode.base_action is not None:
+        check_ranges(str(episode.path), "/base_action", targets, episode.base_action)
     base_pose = command = None
     has_motion = episode.base_action is not None and np.abs(episode.base_action).max() > 0
     mobile = bool(config.mobile == "yes" or (config.mobile == "auto" and has_motion))
@@ -249,8 +288,11 @@ def _check_names(root: Path, key: str, names: list | None, expected: tuple[str, 
 
 
 def lerobot_episode_count(root: str | Path, repo_id: str = "local/emma_record") -> int:
-    """Number of episodes in a recorded LeRobotDataset."""
+    """Number of episodes in a recorded LeRobotDataset at ``root`` (never looked up on the hub)."""
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+
+    if not (Path(root) / "meta" / "info.json").is_file():
+        raise FileNotFoundError(f"{root}: no LeRobot dataset there (meta/info.json is missing)")
 
     return LeRobotDatasetMetadata(repo_id, root=root).total_episodes
 
@@ -308,10 +350,13 @@ def build_lerobot_episode(
     idx = resampled[: active_length(command[resampled], config.fps, config.trim_idle_tail_s)]
     parts = split_robot_state(state)
     gripper_unit = config.gripper_unit or "normalized"
-    joints = to_schema_joints(parts[schema.OBS_STATE], config.joint_unit, gripper_unit)
-    targets = to_schema_joints(command[:, : len(schema.JOINT_NAMES)], config.joint_unit, gripper_unit)
+    source = f"{root} episode {episode_index}"
+    units = (config.joint_unit, gripper_unit, source)
+    joints = to_schema_joints(parts[schema.OBS_STATE], *units, "observation.state")
+    targets = to_schema_joints(command[:, : len(schema.JOINT_NAMES)], *units, "action")
     base = parts[schema.OBS_BASE_POSE]
     base_cmd = command[:, len(schema.JOINT_NAMES) :]
+    check_ranges(source, "action", targets, base_cmd)
     has_motion = np.abs(base_cmd).max() > 1e-6 or np.ptp(base, axis=0).max() > 1e-4
     mobile = bool(config.mobile == "yes" or (config.mobile == "auto" and has_motion))
     arrays = robot_arrays(
@@ -330,4 +375,4 @@ def build_lerobot_episode(
 
     info = {"fps": config.fps, "source_fps": src_fps, "frames": len(idx), "mobile": mobile}
     info["idle_tail_frames_dropped"] = len(resampled) - len(idx)
-    return Episode(source=f"{root} episode {episode_index}", task=task, arrays=arrays, images=images, info=info)
+    return Episode(source=source, task=task, arrays=arrays, images=images, info=info)

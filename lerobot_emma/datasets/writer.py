@@ -71,8 +71,8 @@ class WriteOptions:
         return schema.emma_features(self.image_shape, self.waypoint_history, use_videos=self.use_videos)
 
 
-class ConversionError(RuntimeError):
-    """A conversion failed; the message names the input and the problem."""
+class ConversionError(ValueError):
+    """A conversion failed on its input; the message names the input and the problem."""
 
 
 # Codec settings per codec: H.264 "veryfast" (default: ~3x less CPU than AV1 at the same file size for

@@ -15,20 +15,31 @@ from collections.abc import Callable
 
 from draccus.utils import DecodingError, ParsingError
 
+#: Errors that report bad input (a missing or malformed file, an output that cannot be written, a bad value).
+USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError, PermissionError)
+DEBUG_FLAG = "--debug"
+
 
 def console_entry(main: Callable[[], object]) -> Callable[[], None]:
     """The console-script entry point of a wrapped ``main``: parses ``sys.argv``, discards the summary.
 
-    A config whose ``__post_init__`` rejects a value exits with that one-line message (draccus would show a
-    traceback), as a malformed option does.
+    Bad input (:data:`USER_ERRORS`, including a config whose ``__post_init__`` rejects a value, which draccus
+    would show as a traceback) exits with a one-line ``error: ...`` message; ``--debug`` shows the traceback.
     """
 
     def entry() -> None:
+        debug = DEBUG_FLAG in sys.argv[1:]
+        if debug:
+            sys.argv.remove(DEBUG_FLAG)
         try:
             main()
         except ParsingError as exc:
-            if isinstance(exc, DecodingError) or not isinstance(exc.__cause__, ValueError):
+            if debug or isinstance(exc, DecodingError) or not isinstance(exc.__cause__, ValueError):
                 raise
             sys.exit(f"error: {exc.__cause__}")
+        except USER_ERRORS as exc:
+            if debug:
+                raise
+            sys.exit(f"error: {exc} ({DEBUG_FLAG} shows the traceback)")
 
     return entry

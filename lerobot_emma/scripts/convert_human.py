@@ -9,7 +9,6 @@ glob pattern (quoted, so that the converter expands it) or a list of them. Examp
 """
 
 import glob
-import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -70,12 +69,9 @@ def rgb_fps(folder: Path) -> int:
 def main(cfg: ConvertHumanConfig) -> dict:
     """Convert ``cfg.recordings`` into ``cfg.output``; returns the summary it prints."""
     setup_logging()
-    try:
-        folders = recording_folders(cfg.recordings)
-        # Without --convert.fps: the RGB rate of the first recording; every recording must share it.
-        convert = cfg.convert if cfg.convert.fps is not None else replace(cfg.convert, fps=rgb_fps(folders[0]))
-    except (FileNotFoundError, ValueError) as exc:
-        sys.exit(f"error: {exc}")
+    folders = recording_folders(cfg.recordings)
+    # Without --convert.fps: the RGB rate of the first recording; every recording must share it.
+    convert = cfg.convert if cfg.convert.fps is not None else replace(cfg.convert, fps=rgb_fps(folders[0]))
     jobs = [Job(build_human_episode, (folder, convert), str(folder)) for folder in folders]
     return run_conversion(cfg, jobs, convert.fps, convert.image_shape, fovy_deg=convert.fovy_deg)
 

@@ -6,7 +6,6 @@ with ``--lerobot_root`` a dataset recorded by ``lerobot-record`` on the ``emma``
     lerobot-emma-convert-robot --episodes=aloha_episodes --output=data/robot --convert.fps=30 --num_workers=2
 """
 
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -67,24 +66,21 @@ def main(cfg: ConvertRobotConfig) -> dict:
     """Convert the configured episodes into ``cfg.output``; returns the summary it prints."""
     setup_logging()
     convert = cfg.convert
-    try:
-        jobs = [Job(build_aloha_episode, (path, convert), str(path)) for path in hdf5_files(cfg.episodes)]
-        if cfg.lerobot_root is not None:
-            indices = cfg.episode_indices
-            if indices is None:
-                indices = range(lerobot_episode_count(cfg.lerobot_root, cfg.lerobot_repo_id))
-            jobs += [
-                Job(
-                    build_lerobot_episode,
-                    (cfg.lerobot_root, i, convert, cfg.lerobot_repo_id),
-                    f"{cfg.lerobot_root} episode {i}",
-                )
-                for i in indices
-            ]
-    except (FileNotFoundError, ValueError) as exc:
-        sys.exit(f"error: {exc}")
+    jobs = [Job(build_aloha_episode, (path, convert), str(path)) for path in hdf5_files(cfg.episodes)]
+    if cfg.lerobot_root is not None:
+        indices = cfg.episode_indices
+        if indices is None:
+            indices = range(lerobot_episode_count(cfg.lerobot_root, cfg.lerobot_repo_id))
+        jobs += [
+            Job(
+                build_lerobot_episode,
+                (cfg.lerobot_root, i, convert, cfg.lerobot_repo_id),
+                f"{cfg.lerobot_root} episode {i}",
+            )
+            for i in indices
+        ]
     if not jobs:
-        sys.exit(f"error: no episodes in {cfg.lerobot_root}")
+        raise ValueError(f"{cfg.lerobot_root}: the dataset has no episodes")
     return run_conversion(cfg, jobs, convert.fps, convert.image_shape)
 
 

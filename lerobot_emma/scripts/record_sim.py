@@ -21,6 +21,7 @@ from lerobot.configs import parser
 from lerobot.utils.utils import init_logging
 
 from lerobot_emma.recording.sim_recorder import RecordingSummary, SimRecordConfig, record_sim
+from lerobot_emma.scripts import console_entry
 
 
 @parser.wrap()
@@ -44,9 +45,7 @@ def main(cfg: SimRecordConfig) -> RecordingSummary:
     return summary
 
 
-def cli() -> None:
-    """Console-script entry point."""
-    main()
+cli = console_entry(main)
 
 
 if __name__ == "__main__":

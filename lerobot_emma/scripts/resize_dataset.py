@@ -9,14 +9,13 @@ size, stored as images, spares ``lerobot-train`` the per-sample decoding of thre
 """
 
 import json
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot.configs import parser
 
 from lerobot_emma.datasets.resize import resize_dataset
-from lerobot_emma.datasets.writer import ConversionError, quiet_lerobot_logs
+from lerobot_emma.datasets.writer import quiet_lerobot_logs
 from lerobot_emma.scripts import console_entry
 
 
@@ -55,20 +54,17 @@ class ResizeDatasetConfig:
 @parser.wrap()
 def main(cfg: ResizeDatasetConfig) -> dict:
     """Resize the dataset; returns the summary it prints."""
-    try:
-        with quiet_lerobot_logs():
-            summary = resize_dataset(
-                cfg.root,
-                cfg.repo_id,
-                cfg.output,
-                cfg.output_repo_id,
-                cfg.height,
-                use_videos=cfg.use_videos,
-                num_workers=cfg.num_workers,
-                overwrite=cfg.overwrite,
-            )
-    except (ConversionError, FileNotFoundError, ValueError) as exc:
-        sys.exit(f"error: {exc}")
+    with quiet_lerobot_logs():
+        summary = resize_dataset(
+            cfg.root,
+            cfg.repo_id,
+            cfg.output,
+            cfg.output_repo_id,
+            cfg.height,
+            use_videos=cfg.use_videos,
+            num_workers=cfg.num_workers,
+            overwrite=cfg.overwrite,
+        )
     summary.pop("episode_info", None)
     print(json.dumps(summary, indent=2))
     return summary

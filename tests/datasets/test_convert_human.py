@@ -38,6 +38,12 @@ def convert(monkeypatch: pytest.MonkeyPatch, *argv: str) -> dict:
     return convert_human.main()
 
 
+def convert_cli(monkeypatch: pytest.MonkeyPatch, *argv: str) -> None:
+    """Run the ``lerobot-emma-convert-human`` console script on ``argv`` (errors: one line, exit 1)."""
+    monkeypatch.setattr(sys, "argv", ["lerobot-emma-convert-human", *argv])
+    convert_human.cli()
+
+
 def bright_centroid(image: np.ndarray) -> np.ndarray:
     mask = image.min(axis=2) > 128  # the white dot (the rest of the test frames is dimmer or coloured)
     v, u = np.nonzero(mask)
@@ -262,11 +268,11 @@ def test_bad_input_names_file_and_problem(rotating, tmp_path: Path, corrupt: str
 
 def test_cli_reports_bad_input_and_refuses_to_overwrite(rotating, tmp_path: Path, monkeypatch) -> None:
     with pytest.raises(SystemExit, match="missing closed_loop_trajectory.csv"):
-        convert(monkeypatch, f"--recordings={tmp_path}", f"--output={tmp_path / 'x'}", "--convert.fps=30")
+        convert_cli(monkeypatch, f"--recordings={tmp_path}", f"--output={tmp_path / 'x'}", "--convert.fps=30")
     with pytest.raises(SystemExit, match=r"no folder matches .*nothing_\*"):
-        convert(monkeypatch, f"--recordings={tmp_path / 'nothing_*'}", f"--output={tmp_path / 'x'}")
+        convert_cli(monkeypatch, f"--recordings={tmp_path / 'nothing_*'}", f"--output={tmp_path / 'x'}")
     with pytest.raises(SystemExit, match="already exists"):
-        convert(monkeypatch, f"--recordings=[{rotating[0]}]", f"--output={rotating[1]}", "--quiet=true")
+        convert_cli(monkeypatch, f"--recordings=[{rotating[0]}]", f"--output={rotating[1]}", "--quiet=true")
 
 
 def test_vrs_not_overlapping_the_trajectory_is_an_error(tmp_path: Path, mps_sample: Path) -> None:

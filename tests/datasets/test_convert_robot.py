@@ -119,10 +119,10 @@ def test_gripper_and_joint_units() -> None:
     joints[0, [6, 13]] = viperx.GRIPPER_JOINT_OPEN
     joints[1, [6, 13]] = viperx.GRIPPER_JOINT_CLOSE
     np.testing.assert_allclose(to_schema_joints(joints, "rad", "joint_rad")[:, [6, 13]], [[1, 1], [0, 0]])
-    degrees = np.full((1, 14), 90.0)
+    degrees = np.full((1, 14), 30.0)  # within every ViperX joint limit
     degrees[0, [6, 13]] = 50.0
     out = to_schema_joints(degrees, "deg", "range_0_100")
-    np.testing.assert_allclose(out[0, 0], np.pi / 2)
+    np.testing.assert_allclose(out[0, 0], np.pi / 6)
     np.testing.assert_allclose(out[0, [6, 13]], 0.5)
     finger = np.zeros((1, 14))
     finger[0, [6, 13]] = viperx.GRIPPER_FINGER_POSITION_OPEN

@@ -1,0 +1,242 @@
+"""The bad-input catalogue: malformed or surprising inputs to the package's commands, one case each.
+
+Each case builds its input in a fresh folder, runs a console script as a user would (``sys.argv``, in process),
+and asserts the exit (a one-line ``error: ...``, no traceback), that the message names the file and the problem,
+and what is on disk afterwards (no output, no staging folder, nothing of the user's removed). Add a case here for
+every new class of bad input.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from lerobot_emma import testing
+from lerobot_emma.scripts import convert_human, convert_robot, record_human
+
+
+@dataclass(frozen=True)
+class Case:
+    """``setup(folder)`` writes the input and returns the command line; the message must hold ``fragments``."""
+
+    name: str
+    cli: Callable[[], None]
+    setup: Callable[[Path], list[str]]
+    fragments: tuple[str, ...]
+
+
+def _aloha(folder: Path, edit: Callable[[h5py.File], None], mobile: bool = False) -> Path:
+    path = testing.write_aloha_hdf5(folder / "episode_0.hdf5", n=20, compressed=False, mobile=mobile)
+    with h5py.File(path, "r+") as f:
+        edit(f)
+    return path
+
+
+def _replace(f: h5py.File, key: str, data: np.ndarray) -> None:
+    del f[key]
+    f.create_dataset(key, data=data)
+
+
+def _robot(edit: Callable[[h5py.File], None], mobile: bool = False) -> Callable[[Path], list[str]]:
+    def setup(folder: Path) -> list[str]:
+        return [f"--episodes={_aloha(folder, edit, mobile)}", f"--output={folder / 'out'}", "--quiet=true"]
+
+    return setup
+
+
+def _float_images(f: h5py.File) -> None:
+    key = "/observations/images/cam_high"
+    _replace(f, key, f[key][()].astype(np.float32) / 255.0)
+
+
+def _degrees(f: h5py.File) -> None:
+    qpos = f["/observations/qpos"][()]
+    qpos[:, :6] = np.degrees(qpos[:, :6])
+    f["/observations/qpos"][...] = qpos
+
+
+def _gripper_0_100(f: h5py.File) -> None:
+    action = f["/action"][()]
+    action[:, [6, 13]] *= 100.0
+    f["/action"][...] = action
+
+
+def _runaway_base(f: h5py.File) -> None:
+    base = f["/base_action"][()]
+    base[5, 0] = 50.0
+    f["/base_action"][...] = base
+
+
+def _nan_qpos(f: h5py.File) -> None:
+    f["/observations/qpos"][3, 2] = np.nan
+
+
+def _short_action(f: h5py.File) -> None:
+    _replace(f, "/action", f["/action"][:-2])
+
+
+def _output_under_a_file(folder: Path) -> list[str]:
+    (folder / "a_file").write_text("not a folder")
+    path = testing.write_aloha_hdf5(folder / "episode_0.hdf5", n=20, compressed=False)
+    return [f"--episodes={path}", f"--output={folder / 'a_file' / 'out'}", "--quiet=true"]
+
+
+def _overwrite_notes(folder: Path) -> list[str]:
+    (folder / "out").mkdir()
+    (folder / "out" / "notes.md").write_text("keep me")
+    path = testing.write_aloha_hdf5(folder / "episode_0.hdf5", n=20, compressed=False)
+    return [f"--episodes={path}", f"--output={folder / 'out'}", "--overwrite=true", "--quiet=true"]
+
+
+def _missing_lerobot_root(folder: Path) -> list[str]:
+    return [f"--lerobot_root={folder / 'no_dataset'}", f"--output={folder / 'out'}", "--quiet=true"]
+
+
+def _human(edit: Callable[[Path], None]) -> Callable[[Path], list[str]]:
+    def setup(folder: Path) -> list[str]:
+        recording = testing.walking_recording(folder / "rec", duration_s=2.0, image_size=(64, 64))
+        edit(recording)
+        return [f"--recordings={recording}", f"--output={folder / 'out'}", "--quiet=true"]
+
+    return setup
+
+
+def _edit_rgb_timestamps(recording: Path, edit: Callable[[list[list[str]]], None]) -> None:
+    path = recording / "rgb_timestamps.csv"
+    rows = list(csv.reader(path.open()))
+    edit(rows)
+    with path.open("w", newline="") as f:
+        csv.writer(f).writerows(rows)
+
+
+def _truncated_timestamp(recording: Path) -> None:
+    def cut(rows: list[list[str]]) -> None:
+        rows[5][1] = rows[5][1][:3]
+
+    _edit_rgb_timestamps(recording, cut)
+
+
+def _decreasing_timestamps(recording: Path) -> None:
+    def swap(rows: list[list[str]]) -> None:
+        rows[10], rows[11] = rows[11], rows[10]
+
+    _edit_rgb_timestamps(recording, swap)
+
+
+def _missing_recording(folder: Path) -> list[str]:
+    return [f"--recordings={folder / 'no_recording'}", f"--output={folder / 'out'}", "--quiet=true"]
+
+
+def _record_into_a_file(folder: Path) -> list[str]:
+    (folder / "out").write_text("not a folder")
+    return [f"--out={folder / 'out'}", "--episodes=1", "--sim.render=false"]
+
+
+CASES = [
+    Case("hdf5 float images", convert_robot.cli, _robot(_float_images), ("cam_high is float32, expected uint8",)),
+    Case(
+        "hdf5 joints in degrees",
+        convert_robot.cli,
+        _robot(_degrees),
+        ("/observations/qpos left_waist", "beyond its limits", "--convert.joint_unit=deg"),
+    ),
+    Case(
+        "hdf5 grippers on a 0-100 scale",
+        convert_robot.cli,
+        _robot(_gripper_0_100),
+        ("/action left_gripper", "beyond its limits", "--convert.gripper_unit="),
+    ),
+    Case(
+        "hdf5 runaway base command",
+        convert_robot.cli,
+        _robot(_runaway_base, mobile=True),
+        ("/base_action base_linear.vel = 50 at frame 5", "beyond its limits"),
+    ),
+    Case("hdf5 NaN joint", convert_robot.cli, _robot(_nan_qpos), ("NaN/inf in /observations/qpos at row 3",)),
+    Case("hdf5 mismatched lengths", convert_robot.cli, _robot(_short_action), ("/action has 18 rows",)),
+    Case(
+        "output under a file",
+        convert_robot.cli,
+        _output_under_a_file,
+        ("cannot create the output there", "a_file is a file, not a folder"),
+    ),
+    Case("--overwrite onto notes", convert_robot.cli, _overwrite_notes, ("not a LeRobot dataset",)),
+    Case("missing --lerobot_root", convert_robot.cli, _missing_lerobot_root, ("no LeRobot dataset there",)),
+    Case(
+        "truncated rgb timestamp",
+        convert_human.cli,
+        _human(_truncated_timestamp),
+        ("rgb_timestamps.csv", "not strictly increasing", "data row 4"),
+    ),
+    Case(
+        "decreasing rgb timestamps",
+        convert_human.cli,
+        _human(_decreasing_timestamps),
+        ("rgb_timestamps.csv", "not strictly increasing", "data row 10"),
+    ),
+    Case("missing recording folder", convert_human.cli, _missing_recording, ("recording folder does not exist",)),
+    Case("record into a file", record_human.cli, _record_into_a_file, ("exists and is not a folder",)),
+]
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_bad_input_is_one_line_error_and_leaves_the_disk_as_it_was(
+    case: Case, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    argv = case.setup(tmp_path)
+    before = _files(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["lerobot-emma", *argv])
+    with pytest.raises(SystemExit) as exit_info:
+        case.cli()
+    message = exit_info.value.code
+    assert isinstance(message, str) and message.startswith("error: "), message  # exit status 1, one message
+    assert "\n" not in message.strip() and "Traceback" not in capsys.readouterr().err
+    named = [a.split("=", 1)[1] for a in argv if a.startswith(("--episodes=", "--recordings=", "--out", "--lerobot"))]
+    assert any(str(Path(p)) in message or Path(p).name in message for p in named), message  # names the file
+    for fragment in case.fragments:
+        assert fragment in message, (fragment, message)
+    assert _files(tmp_path) == before  # nothing written, nothing of the user's removed
+    assert not list(tmp_path.rglob(".*partial*"))  # no staging folder left
+
+
+def test_debug_shows_the_traceback(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sys, "argv", ["lerobot-emma-convert-robot", *_missing_lerobot_root(tmp_path), "--debug"])
+    with pytest.raises(FileNotFoundError, match="no LeRobot dataset there"):
+        convert_robot.cli()
+
+
+def test_the_decoder_fallback_is_one_line_said_once(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Without FFmpeg's shared libraries LeRobot warns with torchcodec's ~100-line loading traceback per dataset."""
+    from lerobot.utils import import_utils
+
+    from lerobot_emma import lerobot_compat
+
+    real_import = import_utils.importlib.import_module
+
+    def no_ffmpeg(name: str, *args):  # noqa: ANN202
+        if name == "torchcodec":
+            raise RuntimeError("Could not load libtorchcodec.\n[start of libtorchcodec loading traceback]\n" * 20)
+        return real_import(name, *args)
+
+    monkeypatch.setattr(import_utils.importlib, "import_module", no_ffmpeg)
+    monkeypatch.setattr(import_utils.importlib.util, "find_spec", lambda name: object())
+    monkeypatch.setattr(lerobot_compat._DecoderFallbackFilter, "said", False)
+    with caplog.at_level("WARNING", logger=lerobot_compat.DECODER_LOGGER):
+        assert [import_utils.get_safe_default_video_backend() for _ in range(3)] == ["pyav"] * 3
+    assert [r.getMessage() for r in caplog.records] == [
+        f"video decoding with pyav: torchcodec cannot load its FFmpeg libraries ({lerobot_compat.TORCHCODEC_HELP})"
+    ]
