@@ -76,6 +76,7 @@ MODEL_NUM_PARAMS: dict[str, int] = {
 }
 _MODEL_ALIASES = {"fisheye624": "FisheyeRadTanThinPrism", "pinhole": "Pinhole", "linear": "Linear"}
 
+RGB_LABEL = "camera-rgb"  # Aria's RGB camera: the one the converter rectifies
 RIGID_TOL = 1e-4  # loose enough for hand-written 4x4 matrices with ~6 decimals
 QUAT_NORM_TOL = 1e-3
 
@@ -190,7 +191,7 @@ def _fix_legacy_json(s: str) -> str:
     return s.replace("True", "true").replace("False", "false").replace("'", '"')
 
 
-def read_online_calibration(path: str | Path, label: str = "camera-rgb") -> list[tuple[int, CameraCalibration]]:
+def read_online_calibration(path: str | Path, label: str = RGB_LABEL) -> list[tuple[int, CameraCalibration]]:
     """Read every record of ``online_calibration.jsonl`` for camera ``label`` as (tracking_us, calib).
 
     Raises if a line is not JSON, lacks the camera, or timestamps do not strictly increase.
@@ -257,8 +258,11 @@ def read_calibration_json(path: str | Path) -> CameraCalibration:
         raise _err(path, "NaN/inf in params")
     if w <= 0 or h <= 0:
         raise _err(path, f"image_size must be positive, got {[w, h]}")
+    label = str(doc.get("label", RGB_LABEL))
+    if label != RGB_LABEL:
+        raise _err(path, f"label {label!r} is not the RGB camera ({RGB_LABEL!r}): the converter needs its calibration")
     return CameraCalibration(
-        label=str(doc.get("label", "camera-rgb")),
+        label=label,
         T_device_camera=_check_rigid(path, T, "T_device_camera"),
         model=_normalize_model(path, doc["model"], params.size, "model"),
         params=params,
@@ -292,7 +296,7 @@ def calibration_from_projectaria(calib: Any) -> CameraCalibration:
     )
 
 
-def rgb_calibration(path: str | Path, label: str = "camera-rgb") -> CameraCalibration:
+def rgb_calibration(path: str | Path, label: str = RGB_LABEL) -> CameraCalibration:
     """One calibration for the recording: the middle (median-time) online record, or calibration.json.
 
     Dispatches on the suffix: ``.jsonl`` -> :func:`read_online_calibration`, ``.json`` -> fallback.

@@ -31,7 +31,7 @@ from lerobot_emma.aria import AriaRecording, read_closed_loop_trajectory, read_w
 from lerobot_emma.aria.align import MAX_HAND_GAP_US, device_poses_at, palms_in_world
 from lerobot_emma.aria.calibration import upright_T_device_camera
 from lerobot_emma.aria.camera_models import PinholeCamera
-from lerobot_emma.aria.mps import MPSFormatError
+from lerobot_emma.aria.mps import HandPoses, MPSFormatError, Trajectory
 from lerobot_emma.aria.rectify import Rectifier
 from lerobot_emma.datasets.episode import Episode, action_rows, zero_images
 from lerobot_emma.datasets.frames import VideoFrames, VrsFrames
@@ -59,8 +59,15 @@ class HumanConvertConfig:
     waypoint_history: int = schema.WAYPOINT_HISTORY
     waypoint_spacing_m: float = D_THRESH
     max_hand_gap_us: int = MAX_HAND_GAP_US
+    # Fewer RGB frames than this fraction within the trajectory's time span: refused as a wrong pairing of files or
+    # clocks (RGB frames outside it are dropped, with a warning, whatever the fraction).
+    min_rgb_overlap: float = 0.5
     retarget_config: RetargetConfig = field(default_factory=RetargetConfig)
     phase_config: PhaseConfig = field(default_factory=PhaseConfig)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_rgb_overlap <= 1.0:
+            raise ValueError(f"min_rgb_overlap must be a fraction in [0, 1], got {self.min_rgb_overlap!r}")
 
     @property
     def image_shape(self) -> tuple[int, int, int]:
@@ -78,15 +85,39 @@ def rgb_rate(timestamps_us: np.ndarray, source: Path) -> int:
 
 
 def output_times(
-    rgb_us: np.ndarray, span_us: tuple[int, int], fps: int, rgb_fps: int, rgb_source: Path, traj_source: Path
+    rgb_us: np.ndarray,
+    span_us: tuple[int, int],
+    fps: int,
+    rgb_fps: int,
+    rgb_source: Path,
+    traj_source: Path,
+    min_overlap: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Output frame times (us) and the RGB frame index shown at each, within the trajectory span."""
+    """Output frame times (us) and the RGB frame index shown at each, within the trajectory span.
+
+    Fewer than ``min_overlap`` of the RGB frames inside the span is an error; dropped frames are logged.
+    """
     lo, hi = max(rgb_us[0], span_us[0]), min(rgb_us[-1], span_us[1])
     inside = np.flatnonzero((rgb_us >= span_us[0]) & (rgb_us <= span_us[1]))
     if hi < lo or len(inside) == 0:
         raise MPSFormatError(
             f"{rgb_source}: RGB frames span [{rgb_us[0]}, {rgb_us[-1]}] us on the device clock and do not overlap "
             f"the trajectory {traj_source} [{span_us[0]}, {span_us[1]}] us (wrong recording or clock?)"
+        )
+    if len(inside) < min_overlap * len(rgb_us):
+        raise MPSFormatError(
+            f"{rgb_source}: only {len(inside)} frame(s) of its {len(rgb_us)} RGB frames lie within the trajectory "
+            f"{traj_source} [{span_us[0]}, {span_us[1]}] us, fewer than --convert.min_rgb_overlap={min_overlap:g} of "
+            "them (wrong trajectory file or clock?)"
+        )
+    if len(inside) < len(rgb_us):
+        logger.warning(
+            "%s: %d of %d RGB frames lie outside the trajectory's time span and are dropped (%d before, %d after)",
+            rgb_source,
+            len(rgb_us) - len(inside),
+            len(rgb_us),
+            int(inside[0]),
+            len(rgb_us) - 1 - int(inside[-1]),
         )
     start = rgb_us[inside[0]]
     grid = start + np.round(np.arange(int(np.floor((hi - start) * fps / 1e6)) + 1) * 1e6 / fps).astype(np.int64)
@@ -98,6 +129,25 @@ def output_times(
     else:
         times = grid
     return times, nearest
+
+
+def check_hand_times(hands: HandPoses, trajectory: Trajectory) -> None:
+    """Hand samples outside the trajectory's time span are dropped (said); none inside it is refused."""
+    ts, span = hands.timestamps_us, (int(trajectory.timestamps_us[0]), int(trajectory.timestamps_us[-1]))
+    outside = int(np.sum((ts < span[0]) | (ts > span[1])))
+    if len(ts) and outside == len(ts):
+        raise MPSFormatError(
+            f"{hands.source}: hand-tracking timestamps [{ts[0]}, {ts[-1]}] us do not overlap the trajectory "
+            f"{trajectory.source} [{span[0]}, {span[1]}] us (another clock or unit? both must be the device's "
+            "tracking_timestamp_us)"
+        )
+    if outside:
+        logger.warning(
+            "%s: %d of %d hand samples lie outside the trajectory's time span and are dropped",
+            hands.source,
+            outside,
+            len(ts),
+        )
 
 
 def raw_navigation(head_se2: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -133,7 +183,7 @@ def build_human_episode(folder: str | Path, config: HumanConvertConfig | None = 
     fps = int(config.fps or rgb_fps)
     span = (int(trajectory.timestamps_us[0]), int(trajectory.timestamps_us[-1]))
     times, image_index = output_times(
-        frames.timestamps_us, span, fps, rgb_fps, rgb_path, recording.closed_loop_trajectory
+        frames.timestamps_us, span, fps, rgb_fps, rgb_path, recording.closed_loop_trajectory, config.min_rgb_overlap
     )
     n = len(times)
     if n < 2:
@@ -142,6 +192,7 @@ def build_human_episode(folder: str | Path, config: HumanConvertConfig | None = 
     T_world_camera = device_poses_at(trajectory, times) @ upright_T_device_camera(calibration, config.upright)
     if recording.wrist_and_palm_poses is not None:
         hands = read_wrist_and_palm_poses(recording.wrist_and_palm_poses)
+        check_hand_times(hands, trajectory)
         palms_world = palms_in_world(hands, trajectory, times, config.max_hand_gap_us)
     else:
         logger.info("%s: no hand tracking file; hands are masked in every frame", recording.root)

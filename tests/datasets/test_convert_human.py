@@ -16,7 +16,7 @@ from lerobot_emma.aria.calibration import T_SENSOR_UPRIGHT, CameraCalibration
 from lerobot_emma.aria.camera_models import PinholeCamera, fisheye624_project
 from lerobot_emma.aria.mps import MPSFormatError
 from lerobot_emma.aria.rectify import Rectifier
-from lerobot_emma.datasets.human import HumanConvertConfig, build_human_episode
+from lerobot_emma.datasets.human import HumanConvertConfig, build_human_episode, output_times
 from lerobot_emma.datasets.writer import ConversionError, Job, WriteOptions, convert_jobs, push_to_hub
 from lerobot_emma.geometry import ground_project, pose_matrix, unicycle_step, wrap_angle
 from lerobot_emma.scripts import convert_human
@@ -290,3 +290,20 @@ def test_vrs_not_overlapping_the_trajectory_is_an_error(tmp_path: Path, mps_samp
         MPSFormatError, match=r"aea_recording.vrs: RGB frames span .* the trajectory .*closed_loop_trajectory.csv"
     ):
         build_human_episode(root)
+
+
+def test_rgb_frames_outside_the_trajectory_are_dropped_with_a_warning(caplog: pytest.LogCaptureFixture) -> None:
+    rgb = 1_000_000 + np.arange(100) * 33_333
+    with caplog.at_level("WARNING", logger="lerobot_emma.datasets.human"):
+        _, shown = output_times(rgb, (int(rgb[10]), int(rgb[89])), 30, 30, Path("rgb.mp4"), Path("traj.csv"), 0.5)
+    assert shown.min() == 10 and shown.max() <= 89
+    assert (
+        "rgb.mp4: 20 of 100 RGB frames lie outside the trajectory's time span and are dropped (10 before, 10 after)"
+        in caplog.text
+    )
+    with pytest.raises(
+        MPSFormatError, match="only 80 frame.* of its 100 RGB frames .* fewer than --convert.min_rgb_overlap=0.9"
+    ):
+        output_times(rgb, (int(rgb[10]), int(rgb[89])), 30, 30, Path("rgb.mp4"), Path("traj.csv"), 0.9)
+    with pytest.raises(ValueError, match="min_rgb_overlap must be a fraction"):
+        HumanConvertConfig(min_rgb_overlap=1.5)

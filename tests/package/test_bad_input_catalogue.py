@@ -130,6 +130,28 @@ def _decreasing_timestamps(recording: Path) -> None:
     _edit_rgb_timestamps(recording, swap)
 
 
+def _edit_csv(path: Path, edit: Callable[[list[list[str]]], list[list[str]]]) -> None:
+    rows = list(csv.reader(path.open()))
+    with path.open("w", newline="") as f:
+        csv.writer(f).writerows([rows[0], *edit(rows[1:])])
+
+
+def _trajectory_covers_a_tenth(recording: Path) -> None:
+    _edit_csv(recording / "slam" / "closed_loop_trajectory.csv", lambda rows: rows[: len(rows) // 10])
+
+
+def _hands_on_another_clock(recording: Path) -> None:
+    def times_1000(rows: list[list[str]]) -> list[list[str]]:
+        return [[str(int(r[0]) * 1000), *r[1:]] for r in rows]
+
+    _edit_csv(recording / "hand_tracking" / "wrist_and_palm_poses.csv", times_1000)
+
+
+def _calibration_of_another_camera(recording: Path) -> None:
+    path = recording / "calibration.json"
+    path.write_text(path.read_text().replace('"camera-rgb"', '"camera-slam-left"'))
+
+
 def _missing_recording(folder: Path) -> list[str]:
     return [f"--recordings={folder / 'no_recording'}", f"--output={folder / 'out'}", "--quiet=true"]
 
@@ -180,6 +202,24 @@ CASES = [
         convert_human.cli,
         _human(_decreasing_timestamps),
         ("rgb_timestamps.csv", "not strictly increasing", "data row 10"),
+    ),
+    Case(
+        "rgb overlaps a tenth of the trajectory",
+        convert_human.cli,
+        _human(_trajectory_covers_a_tenth),
+        ("rgb.mp4", "RGB frames lie within the trajectory", "--convert.min_rgb_overlap=0.5"),
+    ),
+    Case(
+        "hand tracking on another clock",
+        convert_human.cli,
+        _human(_hands_on_another_clock),
+        ("wrist_and_palm_poses.csv: hand-tracking timestamps", "do not overlap the trajectory"),
+    ),
+    Case(
+        "calibration of another camera",
+        convert_human.cli,
+        _human(_calibration_of_another_camera),
+        ("calibration.json: label 'camera-slam-left' is not the RGB camera",),
     ),
     Case("missing recording folder", convert_human.cli, _missing_recording, ("recording folder does not exist",)),
     Case("record into a file", record_human.cli, _record_into_a_file, ("exists and is not a folder",)),
