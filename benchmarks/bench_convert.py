@@ -85,7 +85,10 @@ def run(args: argparse.Namespace) -> dict:
         hdf5 = testing.write_aloha_hdf5(work / "robot.hdf5", n=n_src, image_hw=(480, 640), compressed=True, mobile=True)
         cases = {
             "human": ([Job(build_human_episode, (recording, HumanConvertConfig(fps=30)), "human")], human_input),
-            "robot": ([Job(build_aloha_episode, (hdf5, RobotConvertConfig()), "robot")], "ALOHA HDF5, 3x JPEG 480x640"),
+            "robot": (
+                [Job(build_aloha_episode, (hdf5, RobotConvertConfig(resample=True)), "robot")],
+                "ALOHA HDF5, 3x JPEG 480x640",
+            ),
         }
         for case, (jobs, label) in cases.items():
             measured = {}

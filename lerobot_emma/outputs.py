@@ -18,6 +18,8 @@ from __future__ import annotations
 import os
 import shutil
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 STAGING_MARK = ".partial-"
@@ -77,6 +79,17 @@ def new_staging_dir(output: Path) -> Path:
         )
         raise OutputLocationError(f"{output}: cannot create the output there ({reason})") from None
     return staging
+
+
+@contextmanager
+def staging_for(output: Path) -> Iterator[Path]:
+    """A new staging folder for ``output`` (:func:`new_staging_dir`) for the block, removed after it whatever happens;
+    the block builds in it and ends with :func:`swap_into_place`."""
+    staging = new_staging_dir(output)
+    try:
+        yield staging
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def swap_into_place(built: Path, output: Path, staging: Path) -> None:

@@ -43,6 +43,20 @@ class Episode:
         return len(next(iter(self.arrays.values())))
 
 
+def check_frame_rate(source: str, source_fps: float, fps: int, resample: bool) -> None:
+    """Refuse a recording whose rate is not the dataset's unless resampling was asked for (``--convert.resample``).
+
+    Both converters write :data:`lerobot_emma.schema.FPS` by default, so their datasets merge; a recording at another
+    rate is never resampled silently.
+    """
+    if abs(source_fps - fps) > 0.01 * fps and not resample:
+        raise ValueError(
+            f"{source}: recorded at {source_fps:g} fps, the dataset is {fps} fps: pass --convert.resample=true to "
+            f"resample it (nearest frame), or --convert.fps={round(source_fps)} to keep the recording's rate (a "
+            "dataset at another rate cannot be merged with the others)"
+        )
+
+
 def zero_images(image_shape: tuple[int, int, int], keys: tuple[str, ...]) -> dict[str, np.ndarray]:
     """Filler camera frames (the schema's zeros) for image features an embodiment lacks."""
     blank = np.zeros(image_shape, dtype=np.uint8)

@@ -4,9 +4,10 @@ Steps (paper IV-A; frames as :mod:`lerobot_emma.schema` defines them):
 
 1. Read the recording folder (:class:`lerobot_emma.aria.AriaRecording`): MPS trajectory, optional hand
    poses, camera calibration, RGB frames (exported video or VRS) with device timestamps.
-2. Output frame times: a regular grid at ``fps`` (default: the RGB rate) over the span where RGB frames and
-   the trajectory overlap; each output frame shows the RGB frame nearest in time. When ``fps`` is the RGB
-   rate, labels are evaluated at each frame's own capture time, otherwise at the grid time.
+2. Output frame times: a regular grid at ``fps`` (default: the schema's 30; an RGB stream at another rate only
+   with ``resample``) over the span where RGB frames and the trajectory overlap; each output frame shows the
+   RGB frame nearest in time. When ``fps`` is the RGB rate, labels are evaluated at each frame's own capture
+   time, otherwise at the grid time.
 3. Ego camera pose ``T_world_camera = T_world_device(t) @ T_device_camera_upright`` (SE(3) interpolation of
    the ~1 kHz trajectory, slerp rotations); palms in the world at t (each hand sample moved with the head
    pose at its own time, then resampled; gaps longer than ``max_hand_gap_us`` masked), and in the camera
@@ -33,7 +34,7 @@ from lerobot_emma.aria.calibration import upright_T_device_camera
 from lerobot_emma.aria.camera_models import PinholeCamera
 from lerobot_emma.aria.mps import HandPoses, MPSFormatError, Trajectory
 from lerobot_emma.aria.rectify import Rectifier
-from lerobot_emma.datasets.episode import Episode, action_rows, zero_images
+from lerobot_emma.datasets.episode import Episode, action_rows, check_frame_rate, zero_images
 from lerobot_emma.datasets.frames import VideoFrames, VrsFrames
 from lerobot_emma.geometry import ground_project, invert_pose, pose_to_position_quat, transform_points, wrap_angle
 from lerobot_emma.phase import PhaseConfig, identify_phases
@@ -47,7 +48,8 @@ logger = logging.getLogger(__name__)
 class HumanConvertConfig:
     """Options of the human converter (the CLI flags of ``lerobot-emma-convert-human``)."""
 
-    fps: int | None = None  # output rate; None = the RGB rate (merging needs the robot datasets' fps)
+    fps: int = schema.FPS  # output rate, the robot converter's too (datasets merge only at one rate)
+    resample: bool = False  # an RGB stream at another rate than ``fps``: resample it (else refused)
     image_height: int = schema.IMAGE_SHAPE[0]
     image_width: int = schema.IMAGE_SHAPE[1]
     fovy_deg: float = 90.0  # rectified pinhole field of view (the sim robot's ego camera)
@@ -180,7 +182,8 @@ def build_human_episode(folder: str | Path, config: HumanConvertConfig | None = 
         raise ValueError(f"calibration must be 'auto' or 'vrs', got {config.calibration!r}")
 
     rgb_fps = rgb_rate(frames.timestamps_us, rgb_path)
-    fps = int(config.fps or rgb_fps)
+    fps = int(config.fps)
+    check_frame_rate(str(rgb_path), rgb_fps, fps, config.resample)
     span = (int(trajectory.timestamps_us[0]), int(trajectory.timestamps_us[-1]))
     times, image_index = output_times(
         frames.timestamps_us, span, fps, rgb_fps, rgb_path, recording.closed_loop_trajectory, config.min_rgb_overlap

@@ -36,7 +36,7 @@ import numpy as np
 
 from lerobot_emma import schema
 from lerobot_emma.datasets.aloha_hdf5 import ALOHA_FPS, CAMERAS, read_aloha_episode
-from lerobot_emma.datasets.episode import Episode, action_rows
+from lerobot_emma.datasets.episode import Episode, action_rows, check_frame_rate
 from lerobot_emma.embodiment import viperx
 from lerobot_emma.embodiment.rig import RigGeometry, grippers_in_base, world_T_base
 from lerobot_emma.geometry import integrate_unicycle, transform_points
@@ -56,7 +56,8 @@ CAMERA_KEYS = {"cam_high": schema.OBS_IMAGE_EGO, "cam_left_wrist": schema.OBS_IM
 class RobotConvertConfig:
     """Options of the robot converter (the CLI flags of ``lerobot-emma-convert-robot``)."""
 
-    fps: int = schema.FPS  # output rate; sources at another rate are resampled (nearest frame)
+    fps: int = schema.FPS  # output rate, the human converter's too (datasets merge only at one rate)
+    resample: bool = False  # a source at another rate than ``fps``: resample it (nearest frame; else refused)
     source_fps: int | None = None  # HDF5 only: recording rate (default ALOHA's 50 Hz)
     image_height: int = schema.IMAGE_SHAPE[0]
     image_width: int = schema.IMAGE_SHAPE[1]
@@ -223,6 +224,7 @@ def build_aloha_episode(path: str | Path, config: RobotConvertConfig | None = No
     config = config or RobotConvertConfig()
     episode = read_aloha_episode(path)
     source_fps = config.source_fps or ALOHA_FPS
+    check_frame_rate(str(episode.path), source_fps, config.fps, config.resample)
     idx = resample_indices(len(episode), source_fps, config.fps)
     commands = episode.action if episode.base_action is None else np.hstack([episode.action, episode.base_action])
     idx = idx[: active_length(commands[idx], config.fps, config.trim_idle_tail_s)]
@@ -346,6 +348,7 @@ def build_lerobot_episode(
     task_index = int(np.asarray(table["task_index"])[0])
     task = str(dataset.meta.tasks.index[task_index])
     src_fps = int(dataset.meta.fps)
+    check_frame_rate(f"{root} episode {episode_index}", src_fps, config.fps, config.resample)
     resampled = resample_indices(len(state), src_fps, config.fps)
     idx = resampled[: active_length(command[resampled], config.fps, config.trim_idle_tail_s)]
     parts = split_robot_state(state)

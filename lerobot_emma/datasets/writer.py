@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-import shutil
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -35,8 +34,8 @@ from lerobot_emma.datasets.episode import Episode
 from lerobot_emma.outputs import (
     LEROBOT_DATASET,
     check_replaceable,
-    new_staging_dir,
     recover_stale_staging,
+    staging_for,
     swap_into_place,
 )
 from lerobot_emma.workers import exit_with_parent, split_consecutive
@@ -213,8 +212,7 @@ def convert_jobs(
             check_replaceable(output, LEROBOT_DATASET)
         except FileExistsError as exc:
             raise ConversionError(str(exc)) from None
-    staging = new_staging_dir(output)
-    try:
+    with staging_for(output) as staging:
         runs = split_consecutive(len(jobs), num_workers)
         parts = [staging / "parts" / f"{i:05d}" for i in range(len(runs))]
         (staging / "parts").mkdir()
@@ -249,8 +247,6 @@ def convert_jobs(
 
             aggregate_datasets([repo_id] * len(parts), repo_id, roots=parts, aggr_root=final)
         swap_into_place(final, output, staging)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     flat = [item for run in results for item in run]
     return {
         "output": str(output),

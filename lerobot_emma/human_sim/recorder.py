@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import uuid
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -47,8 +46,8 @@ from lerobot_emma.human_sim.render import render_video
 from lerobot_emma.outputs import (
     ARIA_RECORDING,
     check_replaceable,
-    new_staging_dir,
     recover_stale_staging,
+    staging_for,
     swap_into_place,
 )
 
@@ -130,9 +129,8 @@ def record_episode(
     R_dw = T_device_world[:, None, :3, :3]
     normal_d = np.einsum("nkij,nkj->nki", np.broadcast_to(R_dw, (len(t_frame_us), 2, 3, 3)), frames.palm_normal)
 
-    staging = new_staging_dir(out)
-    tmp = staging / "recording"
-    try:
+    with staging_for(out) as staging:
+        tmp = staging / "recording"
         slam = tmp / "mps" / "slam"
         hands = tmp / "mps" / "hand_tracking"
         slam.mkdir(parents=True)
@@ -161,8 +159,6 @@ def record_episode(
             render_video(model, data, frames, camera, t0 + t_frame_us, tmp, cfg.fps)
         _write_ground_truth(tmp / GROUND_TRUTH, task, int(seed), cfg, layout, motion, frames, t0 + t_frame_us)
         swap_into_place(tmp, out, staging)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     phase = motion.phase_at(t_frame_us / 1e6)
     return EpisodeInfo(
         path=out,

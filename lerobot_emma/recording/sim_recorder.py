@@ -34,7 +34,6 @@ import math
 import multiprocessing
 import multiprocessing.connection
 import os
-import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -54,7 +53,7 @@ from lerobot.teleoperators.config import TeleoperatorConfig
 from lerobot.utils.constants import ACTION, HF_LEROBOT_HOME, OBS_STR
 from lerobot.utils.feature_utils import build_dataset_frame, combine_feature_dicts
 
-from lerobot_emma.outputs import new_staging_dir, swap_into_place
+from lerobot_emma.outputs import staging_for, swap_into_place
 from lerobot_emma.robots.emma_sim import EmmaSim, EmmaSimConfig
 from lerobot_emma.teleoperators.emma_expert import EmmaExpert, EmmaExpertConfig
 from lerobot_emma.workers import exit_with_parent, split_consecutive
@@ -296,8 +295,7 @@ def record_sim(cfg: SimRecordConfig) -> RecordingSummary:
     root = root.expanduser().resolve()
     if root.exists():
         raise FileExistsError(f"{root} already exists: the sim recorder writes a new dataset (pick another root)")
-    staging = new_staging_dir(root)
-    try:
+    with staging_for(root) as staging:
         blocks = split_consecutive(dataset.num_episodes, cfg.num_workers)
         parts = [staging / f"part_{w:03d}" for w in range(len(blocks))]
         outcomes = _record_blocks(cfg, blocks, parts)
@@ -310,8 +308,6 @@ def record_sim(cfg: SimRecordConfig) -> RecordingSummary:
             raise RuntimeError(f"{merged}: {total} episodes merged, {dataset.num_episodes} recorded")
         (merged / OUTCOMES_FILE).write_text(json.dumps(outcomes, indent=1))
         swap_into_place(merged, root, staging)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     frames = dataset.num_episodes * episode_frames(dataset.episode_time_s, dataset.fps)
     wall_s = time.perf_counter() - start
     summary = RecordingSummary(root, dataset.num_episodes, frames, dataset.fps, wall_s, tuple(outcomes))

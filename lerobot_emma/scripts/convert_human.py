@@ -9,7 +9,7 @@ glob pattern (quoted, so that the converter expands it) or a list of them. Examp
 """
 
 import glob
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lerobot.configs import parser
@@ -27,7 +27,8 @@ class ConvertHumanConfig(ConvertOutputConfig):
     # Aria recording folders, one episode each: a folder, a glob pattern ('data/human_raw/episode_*') or a list
     # of them ('[rec_a,rec_b]').
     recordings: list[str] | str
-    # How each recording becomes an episode: --convert.fps (default: the RGB rate), --convert.task,
+    # How each recording becomes an episode: --convert.fps (default 30, the robot converter's), --convert.resample
+    # (an RGB stream at another rate), --convert.task,
     # --convert.image_height / image_width, --convert.retarget=false (the w/o retargeting ablation), ...
     convert: HumanConvertConfig = field(default_factory=HumanConvertConfig)
 
@@ -52,27 +53,12 @@ def recording_folders(entries: list[str]) -> list[Path]:
     return sorted(folders)
 
 
-def rgb_fps(folder: Path) -> int:
-    """The RGB frame rate of a recording, from its frame timestamps."""
-    from lerobot_emma.aria import AriaRecording, read_frame_timestamps
-    from lerobot_emma.datasets.human import rgb_rate
-
-    rec = AriaRecording.from_folder(folder)
-    if rec.rgb_source == "video":
-        return rgb_rate(read_frame_timestamps(rec.rgb_timestamps), rec.rgb_timestamps)
-    from lerobot_emma.datasets.frames import VrsFrames
-
-    return rgb_rate(VrsFrames(rec.vrs).timestamps_us, rec.vrs)
-
-
 @parser.wrap()
 def main(cfg: ConvertHumanConfig) -> dict:
     """Convert ``cfg.recordings`` into ``cfg.output``; returns the summary it prints."""
     setup_logging()
-    folders = recording_folders(cfg.recordings)
-    # Without --convert.fps: the RGB rate of the first recording; every recording must share it.
-    convert = cfg.convert if cfg.convert.fps is not None else replace(cfg.convert, fps=rgb_fps(folders[0]))
-    jobs = [Job(build_human_episode, (folder, convert), str(folder)) for folder in folders]
+    convert = cfg.convert
+    jobs = [Job(build_human_episode, (folder, convert), str(folder)) for folder in recording_folders(cfg.recordings)]
     return run_conversion(cfg, jobs, convert.fps, convert.image_shape, fovy_deg=convert.fovy_deg)
 
 

@@ -35,7 +35,8 @@ class ConvertRobotConfig(ConvertOutputConfig):
     # Episodes of --lerobot_root to convert (default: all), e.g. '[0,2,5]'.
     episode_indices: list[int] | None = None
     # How each episode is converted: --convert.fps, --convert.task, --convert.crop=none, --convert.joint_unit=deg,
-    # --convert.gripper_unit, --convert.mobile=yes, --convert.source_fps (HDF5 rate, default ALOHA's 50), ...
+    # --convert.gripper_unit, --convert.mobile=yes, --convert.source_fps (HDF5 rate, default ALOHA's 50),
+    # --convert.resample=true (a source at another rate than --convert.fps, default 30), ...
     convert: RobotConvertConfig = field(default_factory=RobotConvertConfig)
 
     def __post_init__(self) -> None:

@@ -289,7 +289,7 @@ def test_vrs_not_overlapping_the_trajectory_is_an_error(tmp_path: Path, mps_samp
     with pytest.raises(
         MPSFormatError, match=r"aea_recording.vrs: RGB frames span .* the trajectory .*closed_loop_trajectory.csv"
     ):
-        build_human_episode(root)
+        build_human_episode(root, HumanConvertConfig(resample=True))  # the sample's RGB is 20 fps
 
 
 def test_rgb_frames_outside_the_trajectory_are_dropped_with_a_warning(caplog: pytest.LogCaptureFixture) -> None:

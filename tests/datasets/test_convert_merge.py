@@ -44,7 +44,7 @@ def test_human_and_robot_merge_with_lerobot_edit_dataset(
                                           convert=HumanConvertConfig(**small), quiet=True))  # fmt: skip
     hdf5 = testing.write_aloha_hdf5(tmp_path / "aloha" / "episode_0.hdf5", n=40, compressed=True)
     convert_robot.main(ConvertRobotConfig(episodes=hdf5, output=robot, repo_id="local/robot",
-                                          convert=RobotConvertConfig(**small), quiet=True))  # fmt: skip
+                                          convert=RobotConvertConfig(**small, resample=True), quiet=True))  # fmt: skip
     cmd = [console_script("lerobot-edit-dataset"), "--new_repo_id", "local/merged", "--new_root", str(merged),
            "--operation.type", "merge", "--operation.repo_ids", "['local/human', 'local/robot']",
            "--operation.roots", f"['{human}', '{robot}']"]  # fmt: skip
@@ -81,7 +81,7 @@ def test_kill_minus_9_leaves_the_previous_dataset(tmp_path: Path) -> None:
     inputs = tmp_path / "aloha"
     testing.write_aloha_hdf5(inputs / "episode_0.hdf5", n=20, compressed=False)
     out = tmp_path / "robot"
-    small = RobotConvertConfig(image_height=32, image_width=32)
+    small = RobotConvertConfig(image_height=32, image_width=32, resample=True)
     first = ConvertRobotConfig(episodes=inputs / "episode_0.hdf5", output=out, repo_id="local/robot", convert=small,
                                quiet=True)  # fmt: skip
     convert_robot.main(first)
@@ -90,7 +90,7 @@ def test_kill_minus_9_leaves_the_previous_dataset(tmp_path: Path) -> None:
         testing.write_aloha_hdf5(inputs / f"episode_{i}.hdf5", n=400, compressed=False, seed=i)
     cmd = [sys.executable, "-m", "lerobot_emma.scripts.convert_robot", f"--episodes={inputs}", f"--output={out}",
            "--overwrite=true", "--repo_id=local/robot", "--convert.image_height=32", "--convert.image_width=32",
-           "--quiet=true"]  # fmt: skip
+           "--convert.resample=true", "--quiet=true"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     staging = []
@@ -109,3 +109,31 @@ def test_kill_minus_9_leaves_the_previous_dataset(tmp_path: Path) -> None:
     assert staging[0].exists()  # the killed run's staging folder is left beside it, not at the output path
     convert_robot.main(replace(first, overwrite=True))
     assert not staging[0].exists() and len(LeRobotDataset("local/robot", root=out)) == before
+
+
+def test_lerobot_emma_merge_checks_first_then_merges_with_lerobot(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Datasets at two rates: one line naming the odd one, nothing written; at one rate: LeRobot's merge, loadable."""
+    from lerobot_emma.scripts import merge
+
+    hdf5 = testing.write_aloha_hdf5(tmp_path / "aloha" / "episode_0.hdf5", n=20, compressed=False)
+    small = RobotConvertConfig(image_height=32, image_width=32, resample=True)
+    for name, config in (("a", small), ("b", small), ("at_50", replace(small, fps=50))):
+        convert_robot.main(ConvertRobotConfig(episodes=hdf5, output=tmp_path / name, convert=config, quiet=True))
+
+    def run(*roots: str) -> None:
+        argv = [f"--roots=[{','.join(str(tmp_path / r) for r in roots)}]", f"--output={tmp_path / 'merged'}"]
+        monkeypatch.setattr(sys, "argv", ["lerobot-emma-merge", *argv])
+        merge.cli()
+
+    with pytest.raises(SystemExit, match=rf"error: {tmp_path / 'at_50'}: fps 50, but {tmp_path / 'a'} has 30"):
+        run("a", "at_50")
+    assert not (tmp_path / "merged").exists()
+    run("a", "b")
+    merged = LeRobotDataset("local/merged", root=tmp_path / "merged")
+    single = LeRobotDataset("local/a", root=tmp_path / "a")
+    assert merged.num_episodes == 2 and len(merged) == 2 * len(single)
+    np.testing.assert_array_equal(
+        np.asarray(merged.hf_dataset[schema.ACTION][len(single) :]), np.asarray(single.hf_dataset[schema.ACTION])
+    )

@@ -38,7 +38,7 @@ def converted(tmp_path_factory) -> tuple[Path, Path, Path]:
     static = testing.write_aloha_hdf5(root / "in" / "episode_0.hdf5", n=50, compressed=True, mobile=False)
     mobile = testing.write_aloha_hdf5(root / "in" / "episode_1.hdf5", n=100, compressed=False, mobile=True, seed=1)
     out = root / "robot"
-    small = RobotConvertConfig(image_height=32, image_width=32)
+    small = RobotConvertConfig(image_height=32, image_width=32, resample=True)  # ALOHA's 50 Hz -> 30 fps
     convert_robot.main(ConvertRobotConfig(episodes=root / "in", output=out, repo_id="local/robot", convert=small,
                                           num_workers=2, quiet=True))  # fmt: skip
     return static, mobile, out
@@ -268,8 +268,9 @@ def test_idle_tail_is_trimmed_when_asked(tmp_path: Path) -> None:
     path = testing.write_aloha_hdf5(tmp_path / "episode_0.hdf5", n=100, compressed=False)
     with h5py.File(path, "r+") as f:
         f["/action"][60:] = f["/action"][60]  # the operator holds from source frame 60 (50 Hz)
-    full = build_aloha_episode(path, RobotConvertConfig(image_height=32, image_width=32))
-    trimmed = build_aloha_episode(path, RobotConvertConfig(image_height=32, image_width=32, trim_idle_tail_s=0.2))
+    small = {"image_height": 32, "image_width": 32, "resample": True}
+    full = build_aloha_episode(path, RobotConvertConfig(**small))
+    trimmed = build_aloha_episode(path, RobotConvertConfig(**small, trim_idle_tail_s=0.2))
     assert full.info["idle_tail_frames_dropped"] == 0 and full.num_frames == 60
     # last change at source frame 60 = output frame 36 (30 fps), plus 0.2 s = 6 frames
     assert trimmed.num_frames == 36 + 1 + 6 and trimmed.info["idle_tail_frames_dropped"] == 60 - 43

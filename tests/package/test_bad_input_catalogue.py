@@ -46,7 +46,8 @@ def _replace(f: h5py.File, key: str, data: np.ndarray) -> None:
 
 def _robot(edit: Callable[[h5py.File], None], mobile: bool = False) -> Callable[[Path], list[str]]:
     def setup(folder: Path) -> list[str]:
-        return [f"--episodes={_aloha(folder, edit, mobile)}", f"--output={folder / 'out'}", "--quiet=true"]
+        path = _aloha(folder, edit, mobile)
+        return [f"--episodes={path}", f"--output={folder / 'out'}", "--convert.resample=true", "--quiet=true"]
 
     return setup
 
@@ -80,6 +81,11 @@ def _nan_qpos(f: h5py.File) -> None:
 
 def _short_action(f: h5py.File) -> None:
     _replace(f, "/action", f["/action"][:-2])
+
+
+def _aloha_rate_not_the_datasets(folder: Path) -> list[str]:
+    path = testing.write_aloha_hdf5(folder / "episode_0.hdf5", n=20, compressed=False)  # ALOHA's 50 Hz
+    return [f"--episodes={path}", f"--output={folder / 'out'}", "--quiet=true"]
 
 
 def _output_under_a_file(folder: Path) -> list[str]:
@@ -183,6 +189,12 @@ CASES = [
     ),
     Case("hdf5 NaN joint", convert_robot.cli, _robot(_nan_qpos), ("NaN/inf in /observations/qpos at row 3",)),
     Case("hdf5 mismatched lengths", convert_robot.cli, _robot(_short_action), ("/action has 18 rows",)),
+    Case(
+        "hdf5 at 50 Hz, dataset at 30 fps",
+        convert_robot.cli,
+        _aloha_rate_not_the_datasets,
+        ("recorded at 50 fps, the dataset is 30 fps", "--convert.resample=true", "--convert.fps=50"),
+    ),
     Case(
         "output under a file",
         convert_robot.cli,

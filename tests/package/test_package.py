@@ -20,6 +20,7 @@ def test_distribution_is_discovered_by_lerobot() -> None:
         "lerobot-emma-record-human",
         "lerobot-emma-record-sim",
         "lerobot-emma-resize-dataset",
+        "lerobot-emma-merge",
         "lerobot-emma-demo",
     }
     for name, entry_point in scripts.items():
