@@ -58,7 +58,7 @@ def main(cfg: ConvertHumanConfig) -> dict:
     """Convert ``cfg.recordings`` into ``cfg.output``; returns the summary it prints."""
     setup_logging()
     convert = cfg.convert
-    jobs = [Job(build_human_episode, (folder, convert), str(folder)) for folder in recording_folders(cfg.recordings)]
+    jobs = [Job(build_human_episode, (f, convert), str(f)) for f in recording_folders(cfg.recordings)]
     return run_conversion(cfg, jobs, convert.fps, convert.image_shape, fovy_deg=convert.fovy_deg)
 
 
