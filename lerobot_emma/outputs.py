@@ -75,7 +75,7 @@ def new_staging_dir(output: Path) -> Path:
         reason = (
             f"{blocker} is a file, not a folder"
             if blocker is not None and not blocker.is_dir()
-            else f"{exc.strerror or exc}: {exc.filename or output.parent}"
+            else f"{output.parent}: {exc.strerror or exc}"
         )
         raise OutputLocationError(f"{output}: cannot create the output there ({reason})") from None
     return staging

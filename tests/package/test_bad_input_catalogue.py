@@ -94,6 +94,11 @@ def _output_under_a_file(folder: Path) -> list[str]:
     return [f"--episodes={path}", f"--output={folder / 'a_file' / 'out'}", "--quiet=true"]
 
 
+def _output_in_a_system_folder(folder: Path) -> list[str]:
+    path = testing.write_aloha_hdf5(folder / "episode_0.hdf5", n=20, compressed=False)
+    return [f"--episodes={path}", "--output=/proc/emma_out", "--convert.resample=true", "--quiet=true"]
+
+
 def _overwrite_notes(folder: Path) -> list[str]:
     (folder / "out").mkdir()
     (folder / "out" / "notes.md").write_text("keep me")
@@ -200,6 +205,12 @@ CASES = [
         convert_robot.cli,
         _output_under_a_file,
         ("cannot create the output there", "a_file is a file, not a folder"),
+    ),
+    Case(
+        "output in a read-only system folder",
+        convert_robot.cli,
+        _output_in_a_system_folder,
+        ("/proc/emma_out: cannot create the output there (/proc:",),
     ),
     Case("--overwrite onto notes", convert_robot.cli, _overwrite_notes, ("not a LeRobot dataset",)),
     Case("missing --lerobot_root", convert_robot.cli, _missing_lerobot_root, ("no LeRobot dataset there",)),
