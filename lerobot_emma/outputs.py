@@ -18,6 +18,8 @@ from __future__ import annotations
 import os
 import shutil
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 STAGING_MARK = ".partial-"
@@ -57,13 +59,37 @@ def recover_stale_staging(output: Path) -> None:
         shutil.rmtree(path, ignore_errors=True)
 
 
+class OutputLocationError(ValueError):
+    """An output that cannot be created where it was asked for (parent is a file, no permission, ...)."""
+
+
 def new_staging_dir(output: Path) -> Path:
     """A new empty staging folder beside ``output``, after recovering what dead runs on ``output`` left."""
-    output.parent.mkdir(parents=True, exist_ok=True)
-    recover_stale_staging(output)
-    staging = output.parent / f".{output.name}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    staging.mkdir()
+    try:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        recover_stale_staging(output)
+        staging = output.parent / f".{output.name}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        staging.mkdir()
+    except OSError as exc:
+        blocker = next((p for p in output.parents if p.exists()), None)
+        reason = (
+            f"{blocker} is a file, not a folder"
+            if blocker is not None and not blocker.is_dir()
+            else f"{output.parent}: {exc.strerror or exc}"
+        )
+        raise OutputLocationError(f"{output}: cannot create the output there ({reason})") from None
     return staging
+
+
+@contextmanager
+def staging_for(output: Path) -> Iterator[Path]:
+    """A new staging folder for ``output`` (:func:`new_staging_dir`) for the block, removed after it whatever happens;
+    the block builds in it and ends with :func:`swap_into_place`."""
+    staging = new_staging_dir(output)
+    try:
+        yield staging
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def swap_into_place(built: Path, output: Path, staging: Path) -> None:

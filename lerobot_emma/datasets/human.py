@@ -4,9 +4,10 @@ Steps (paper IV-A; frames as :mod:`lerobot_emma.schema` defines them):
 
 1. Read the recording folder (:class:`lerobot_emma.aria.AriaRecording`): MPS trajectory, optional hand
    poses, camera calibration, RGB frames (exported video or VRS) with device timestamps.
-2. Output frame times: a regular grid at ``fps`` (default: the RGB rate) over the span where RGB frames and
-   the trajectory overlap; each output frame shows the RGB frame nearest in time. When ``fps`` is the RGB
-   rate, labels are evaluated at each frame's own capture time, otherwise at the grid time.
+2. Output frame times: a regular grid at ``fps`` (default: the schema's 30; an RGB stream at another rate only
+   with ``resample``) over the span where RGB frames and the trajectory overlap; each output frame shows the
+   RGB frame nearest in time. When ``fps`` is the RGB rate, labels are evaluated at each frame's own capture
+   time, otherwise at the grid time.
 3. Ego camera pose ``T_world_camera = T_world_device(t) @ T_device_camera_upright`` (SE(3) interpolation of
    the ~1 kHz trajectory, slerp rotations); palms in the world at t (each hand sample moved with the head
    pose at its own time, then resampled; gaps longer than ``max_hand_gap_us`` masked), and in the camera
@@ -31,9 +32,9 @@ from lerobot_emma.aria import AriaRecording, read_closed_loop_trajectory, read_w
 from lerobot_emma.aria.align import MAX_HAND_GAP_US, device_poses_at, palms_in_world
 from lerobot_emma.aria.calibration import upright_T_device_camera
 from lerobot_emma.aria.camera_models import PinholeCamera
-from lerobot_emma.aria.mps import MPSFormatError
+from lerobot_emma.aria.mps import HandPoses, MPSFormatError, Trajectory
 from lerobot_emma.aria.rectify import Rectifier
-from lerobot_emma.datasets.episode import Episode, action_rows, zero_images
+from lerobot_emma.datasets.episode import Episode, action_rows, check_frame_rate, zero_images
 from lerobot_emma.datasets.frames import VideoFrames, VrsFrames
 from lerobot_emma.geometry import ground_project, invert_pose, pose_to_position_quat, transform_points, wrap_angle
 from lerobot_emma.phase import PhaseConfig, identify_phases
@@ -47,7 +48,8 @@ logger = logging.getLogger(__name__)
 class HumanConvertConfig:
     """Options of the human converter (the CLI flags of ``lerobot-emma-convert-human``)."""
 
-    fps: int | None = None  # output rate; None = the RGB rate (merging needs the robot datasets' fps)
+    fps: int = schema.FPS  # output rate, the robot converter's too (datasets merge only at one rate)
+    resample: bool = False  # an RGB stream at another rate than ``fps``: resample it (else refused)
     image_height: int = schema.IMAGE_SHAPE[0]
     image_width: int = schema.IMAGE_SHAPE[1]
     fovy_deg: float = 90.0  # rectified pinhole field of view (the sim robot's ego camera)
@@ -59,8 +61,15 @@ class HumanConvertConfig:
     waypoint_history: int = schema.WAYPOINT_HISTORY
     waypoint_spacing_m: float = D_THRESH
     max_hand_gap_us: int = MAX_HAND_GAP_US
+    # Fewer RGB frames than this fraction within the trajectory's time span: refused as a wrong pairing of files or
+    # clocks (RGB frames outside it are dropped, with a warning, whatever the fraction).
+    min_rgb_overlap: float = 0.5
     retarget_config: RetargetConfig = field(default_factory=RetargetConfig)
     phase_config: PhaseConfig = field(default_factory=PhaseConfig)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_rgb_overlap <= 1.0:
+            raise ValueError(f"min_rgb_overlap must be a fraction in [0, 1], got {self.min_rgb_overlap!r}")
 
     @property
     def image_shape(self) -> tuple[int, int, int]:
@@ -78,15 +87,39 @@ def rgb_rate(timestamps_us: np.ndarray, source: Path) -> int:
 
 
 def output_times(
-    rgb_us: np.ndarray, span_us: tuple[int, int], fps: int, rgb_fps: int, rgb_source: Path, traj_source: Path
+    rgb_us: np.ndarray,
+    span_us: tuple[int, int],
+    fps: int,
+    rgb_fps: int,
+    rgb_source: Path,
+    traj_source: Path,
+    min_overlap: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Output frame times (us) and the RGB frame index shown at each, within the trajectory span."""
+    """Output frame times (us) and the RGB frame index shown at each, within the trajectory span.
+
+    Fewer than ``min_overlap`` of the RGB frames inside the span is an error; dropped frames are logged.
+    """
     lo, hi = max(rgb_us[0], span_us[0]), min(rgb_us[-1], span_us[1])
     inside = np.flatnonzero((rgb_us >= span_us[0]) & (rgb_us <= span_us[1]))
     if hi < lo or len(inside) == 0:
         raise MPSFormatError(
             f"{rgb_source}: RGB frames span [{rgb_us[0]}, {rgb_us[-1]}] us on the device clock and do not overlap "
             f"the trajectory {traj_source} [{span_us[0]}, {span_us[1]}] us (wrong recording or clock?)"
+        )
+    if len(inside) < min_overlap * len(rgb_us):
+        raise MPSFormatError(
+            f"{rgb_source}: only {len(inside)} frame(s) of its {len(rgb_us)} RGB frames lie within the trajectory "
+            f"{traj_source} [{span_us[0]}, {span_us[1]}] us, fewer than --convert.min_rgb_overlap={min_overlap:g} of "
+            "them (wrong trajectory file or clock?)"
+        )
+    if len(inside) < len(rgb_us):
+        logger.warning(
+            "%s: %d of %d RGB frames lie outside the trajectory's time span and are dropped (%d before, %d after)",
+            rgb_source,
+            len(rgb_us) - len(inside),
+            len(rgb_us),
+            int(inside[0]),
+            len(rgb_us) - 1 - int(inside[-1]),
         )
     start = rgb_us[inside[0]]
     grid = start + np.round(np.arange(int(np.floor((hi - start) * fps / 1e6)) + 1) * 1e6 / fps).astype(np.int64)
@@ -98,6 +131,25 @@ def output_times(
     else:
         times = grid
     return times, nearest
+
+
+def check_hand_times(hands: HandPoses, trajectory: Trajectory) -> None:
+    """Hand samples outside the trajectory's time span are dropped (said); none inside it is refused."""
+    ts, span = hands.timestamps_us, (int(trajectory.timestamps_us[0]), int(trajectory.timestamps_us[-1]))
+    outside = int(np.sum((ts < span[0]) | (ts > span[1])))
+    if len(ts) and outside == len(ts):
+        raise MPSFormatError(
+            f"{hands.source}: hand-tracking timestamps [{ts[0]}, {ts[-1]}] us do not overlap the trajectory "
+            f"{trajectory.source} [{span[0]}, {span[1]}] us (another clock or unit? both must be the device's "
+            "tracking_timestamp_us)"
+        )
+    if outside:
+        logger.warning(
+            "%s: %d of %d hand samples lie outside the trajectory's time span and are dropped",
+            hands.source,
+            outside,
+            len(ts),
+        )
 
 
 def raw_navigation(head_se2: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -130,10 +182,11 @@ def build_human_episode(folder: str | Path, config: HumanConvertConfig | None = 
         raise ValueError(f"calibration must be 'auto' or 'vrs', got {config.calibration!r}")
 
     rgb_fps = rgb_rate(frames.timestamps_us, rgb_path)
-    fps = int(config.fps or rgb_fps)
+    fps = int(config.fps)
+    check_frame_rate(str(rgb_path), rgb_fps, fps, config.resample)
     span = (int(trajectory.timestamps_us[0]), int(trajectory.timestamps_us[-1]))
     times, image_index = output_times(
-        frames.timestamps_us, span, fps, rgb_fps, rgb_path, recording.closed_loop_trajectory
+        frames.timestamps_us, span, fps, rgb_fps, rgb_path, recording.closed_loop_trajectory, config.min_rgb_overlap
     )
     n = len(times)
     if n < 2:
@@ -142,6 +195,7 @@ def build_human_episode(folder: str | Path, config: HumanConvertConfig | None = 
     T_world_camera = device_poses_at(trajectory, times) @ upright_T_device_camera(calibration, config.upright)
     if recording.wrist_and_palm_poses is not None:
         hands = read_wrist_and_palm_poses(recording.wrist_and_palm_poses)
+        check_hand_times(hands, trajectory)
         palms_world = palms_in_world(hands, trajectory, times, config.max_hand_gap_us)
     else:
         logger.info("%s: no hand tracking file; hands are masked in every frame", recording.root)

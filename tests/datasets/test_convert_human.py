@@ -16,7 +16,7 @@ from lerobot_emma.aria.calibration import T_SENSOR_UPRIGHT, CameraCalibration
 from lerobot_emma.aria.camera_models import PinholeCamera, fisheye624_project
 from lerobot_emma.aria.mps import MPSFormatError
 from lerobot_emma.aria.rectify import Rectifier
-from lerobot_emma.datasets.human import HumanConvertConfig, build_human_episode
+from lerobot_emma.datasets.human import HumanConvertConfig, build_human_episode, output_times
 from lerobot_emma.datasets.writer import ConversionError, Job, WriteOptions, convert_jobs, push_to_hub
 from lerobot_emma.geometry import ground_project, pose_matrix, unicycle_step, wrap_angle
 from lerobot_emma.scripts import convert_human
@@ -36,6 +36,12 @@ def convert(monkeypatch: pytest.MonkeyPatch, *argv: str) -> dict:
     """Run ``lerobot-emma-convert-human`` on ``argv`` as its console script parses it."""
     monkeypatch.setattr(sys, "argv", ["lerobot-emma-convert-human", *argv])
     return convert_human.main()
+
+
+def convert_cli(monkeypatch: pytest.MonkeyPatch, *argv: str) -> None:
+    """Run the ``lerobot-emma-convert-human`` console script on ``argv`` (errors: one line, exit 1)."""
+    monkeypatch.setattr(sys, "argv", ["lerobot-emma-convert-human", *argv])
+    convert_human.cli()
 
 
 def bright_centroid(image: np.ndarray) -> np.ndarray:
@@ -262,11 +268,11 @@ def test_bad_input_names_file_and_problem(rotating, tmp_path: Path, corrupt: str
 
 def test_cli_reports_bad_input_and_refuses_to_overwrite(rotating, tmp_path: Path, monkeypatch) -> None:
     with pytest.raises(SystemExit, match="missing closed_loop_trajectory.csv"):
-        convert(monkeypatch, f"--recordings={tmp_path}", f"--output={tmp_path / 'x'}", "--convert.fps=30")
+        convert_cli(monkeypatch, f"--recordings={tmp_path}", f"--output={tmp_path / 'x'}", "--convert.fps=30")
     with pytest.raises(SystemExit, match=r"no folder matches .*nothing_\*"):
-        convert(monkeypatch, f"--recordings={tmp_path / 'nothing_*'}", f"--output={tmp_path / 'x'}")
+        convert_cli(monkeypatch, f"--recordings={tmp_path / 'nothing_*'}", f"--output={tmp_path / 'x'}")
     with pytest.raises(SystemExit, match="already exists"):
-        convert(monkeypatch, f"--recordings=[{rotating[0]}]", f"--output={rotating[1]}", "--quiet=true")
+        convert_cli(monkeypatch, f"--recordings=[{rotating[0]}]", f"--output={rotating[1]}", "--quiet=true")
 
 
 def test_vrs_not_overlapping_the_trajectory_is_an_error(tmp_path: Path, mps_sample: Path) -> None:
@@ -283,4 +289,21 @@ def test_vrs_not_overlapping_the_trajectory_is_an_error(tmp_path: Path, mps_samp
     with pytest.raises(
         MPSFormatError, match=r"aea_recording.vrs: RGB frames span .* the trajectory .*closed_loop_trajectory.csv"
     ):
-        build_human_episode(root)
+        build_human_episode(root, HumanConvertConfig(resample=True))  # the sample's RGB is 20 fps
+
+
+def test_rgb_frames_outside_the_trajectory_are_dropped_with_a_warning(caplog: pytest.LogCaptureFixture) -> None:
+    rgb = 1_000_000 + np.arange(100) * 33_333
+    with caplog.at_level("WARNING", logger="lerobot_emma.datasets.human"):
+        _, shown = output_times(rgb, (int(rgb[10]), int(rgb[89])), 30, 30, Path("rgb.mp4"), Path("traj.csv"), 0.5)
+    assert shown.min() == 10 and shown.max() <= 89
+    assert (
+        "rgb.mp4: 20 of 100 RGB frames lie outside the trajectory's time span and are dropped (10 before, 10 after)"
+        in caplog.text
+    )
+    with pytest.raises(
+        MPSFormatError, match="only 80 frame.* of its 100 RGB frames .* fewer than --convert.min_rgb_overlap=0.9"
+    ):
+        output_times(rgb, (int(rgb[10]), int(rgb[89])), 30, 30, Path("rgb.mp4"), Path("traj.csv"), 0.9)
+    with pytest.raises(ValueError, match="min_rgb_overlap must be a fraction"):
+        HumanConvertConfig(min_rgb_overlap=1.5)

@@ -38,7 +38,7 @@ def converted(tmp_path_factory) -> tuple[Path, Path, Path]:
     static = testing.write_aloha_hdf5(root / "in" / "episode_0.hdf5", n=50, compressed=True, mobile=False)
     mobile = testing.write_aloha_hdf5(root / "in" / "episode_1.hdf5", n=100, compressed=False, mobile=True, seed=1)
     out = root / "robot"
-    small = RobotConvertConfig(image_height=32, image_width=32)
+    small = RobotConvertConfig(image_height=32, image_width=32, resample=True)  # ALOHA's 50 Hz -> 30 fps
     convert_robot.main(ConvertRobotConfig(episodes=root / "in", output=out, repo_id="local/robot", convert=small,
                                           num_workers=2, quiet=True))  # fmt: skip
     return static, mobile, out
@@ -119,10 +119,10 @@ def test_gripper_and_joint_units() -> None:
     joints[0, [6, 13]] = viperx.GRIPPER_JOINT_OPEN
     joints[1, [6, 13]] = viperx.GRIPPER_JOINT_CLOSE
     np.testing.assert_allclose(to_schema_joints(joints, "rad", "joint_rad")[:, [6, 13]], [[1, 1], [0, 0]])
-    degrees = np.full((1, 14), 90.0)
+    degrees = np.full((1, 14), 30.0)  # within every ViperX joint limit
     degrees[0, [6, 13]] = 50.0
     out = to_schema_joints(degrees, "deg", "range_0_100")
-    np.testing.assert_allclose(out[0, 0], np.pi / 2)
+    np.testing.assert_allclose(out[0, 0], np.pi / 6)
     np.testing.assert_allclose(out[0, [6, 13]], 0.5)
     finger = np.zeros((1, 14))
     finger[0, [6, 13]] = viperx.GRIPPER_FINGER_POSITION_OPEN
@@ -268,8 +268,9 @@ def test_idle_tail_is_trimmed_when_asked(tmp_path: Path) -> None:
     path = testing.write_aloha_hdf5(tmp_path / "episode_0.hdf5", n=100, compressed=False)
     with h5py.File(path, "r+") as f:
         f["/action"][60:] = f["/action"][60]  # the operator holds from source frame 60 (50 Hz)
-    full = build_aloha_episode(path, RobotConvertConfig(image_height=32, image_width=32))
-    trimmed = build_aloha_episode(path, RobotConvertConfig(image_height=32, image_width=32, trim_idle_tail_s=0.2))
+    small = {"image_height": 32, "image_width": 32, "resample": True}
+    full = build_aloha_episode(path, RobotConvertConfig(**small))
+    trimmed = build_aloha_episode(path, RobotConvertConfig(**small, trim_idle_tail_s=0.2))
     assert full.info["idle_tail_frames_dropped"] == 0 and full.num_frames == 60
     # last change at source frame 60 = output frame 36 (30 fps), plus 0.2 s = 6 frames
     assert trimmed.num_frames == 36 + 1 + 6 and trimmed.info["idle_tail_frames_dropped"] == 60 - 43
