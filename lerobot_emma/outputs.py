@@ -15,6 +15,7 @@ what the command itself writes (:func:`check_replaceable`): a folder of notes is
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import uuid
@@ -28,6 +29,14 @@ PREVIOUS = "previous"
 #: Marker file of each kind of output a command may replace with ``--overwrite``.
 LEROBOT_DATASET = ("meta/info.json", "a LeRobot dataset")
 ARIA_RECORDING = ("mps/slam/closed_loop_trajectory.csv", "an Aria recording folder")
+
+
+def lerobot_dataset_info(root: Path) -> dict:
+    """``meta/info.json`` of the LeRobot dataset at ``root`` (read locally: never looked up on the hub)."""
+    path = Path(root) / LEROBOT_DATASET[0]
+    if not path.is_file():
+        raise FileNotFoundError(f"{root}: no LeRobot dataset there ({LEROBOT_DATASET[0]} is missing)")
+    return json.loads(path.read_text())
 
 
 def _pid_alive(pid: int) -> bool:

@@ -7,18 +7,17 @@ fps, robot type and feature set; on a mismatch it raises with both feature dicti
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from lerobot_emma.outputs import LEROBOT_DATASET, check_replaceable, recover_stale_staging, staging_for, swap_into_place
-
-
-def _info(root: Path) -> dict:
-    path = root / "meta" / "info.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"{root}: no LeRobot dataset there (meta/info.json is missing)")
-    return json.loads(path.read_text())
+from lerobot_emma.outputs import (
+    LEROBOT_DATASET,
+    check_replaceable,
+    lerobot_dataset_info,
+    recover_stale_staging,
+    staging_for,
+    swap_into_place,
+)
 
 
 def _feature_signature(feature: dict) -> tuple:
@@ -30,9 +29,9 @@ def check_mergeable(roots: Sequence[Path]) -> None:
     """Refuse datasets that cannot be merged (fps, robot type, features), naming the first that differs."""
     if len(roots) < 2:
         raise ValueError(f"a merge needs at least 2 datasets, got {len(roots)}")
-    first, reference = roots[0], _info(roots[0])
+    first, reference = roots[0], lerobot_dataset_info(roots[0])
     for root in roots[1:]:
-        info = _info(root)
+        info = lerobot_dataset_info(root)
         for key, what in (("fps", "fps"), ("robot_type", "robot type")):
             if info.get(key) != reference.get(key):
                 hint = " (convert both at one --convert.fps; the converters' default is 30)" if key == "fps" else ""
@@ -67,5 +66,5 @@ def merge_datasets(
         built = staging / "dataset"
         aggregate_datasets(list(repo_ids), repo_id, roots=roots, aggr_root=built)
         swap_into_place(built, output, staging)
-    info = _info(output)
+    info = lerobot_dataset_info(output)
     return {"output": str(output), "episodes": info["total_episodes"], "frames": info["total_frames"]}

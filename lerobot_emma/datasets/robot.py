@@ -40,6 +40,7 @@ from lerobot_emma.datasets.episode import Episode, action_rows, check_frame_rate
 from lerobot_emma.embodiment import viperx
 from lerobot_emma.embodiment.rig import RigGeometry, grippers_in_base, world_T_base
 from lerobot_emma.geometry import integrate_unicycle, transform_points
+from lerobot_emma.outputs import lerobot_dataset_info
 from lerobot_emma.phase import PhaseConfig, identify_phases
 from lerobot_emma.robot_command import COMMAND_LOWER, COMMAND_UPPER, LIMIT_MARGIN, beyond_limits
 from lerobot_emma.robot_observation import ROBOT_STATE_NAMES, RobotObservationBuilder, split_robot_state
@@ -289,14 +290,9 @@ def _check_names(root: Path, key: str, names: list | None, expected: tuple[str, 
         )
 
 
-def lerobot_episode_count(root: str | Path, repo_id: str = "local/emma_record") -> int:
+def lerobot_episode_count(root: str | Path) -> int:
     """Number of episodes in a recorded LeRobotDataset at ``root`` (never looked up on the hub)."""
-    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-
-    if not (Path(root) / "meta" / "info.json").is_file():
-        raise FileNotFoundError(f"{root}: no LeRobot dataset there (meta/info.json is missing)")
-
-    return LeRobotDatasetMetadata(repo_id, root=root).total_episodes
+    return int(lerobot_dataset_info(Path(root))["total_episodes"])
 
 
 def _decode_episode_video(path: Path, start_s: float, n: int, fps: int) -> list[np.ndarray]:

@@ -71,7 +71,7 @@ def main(cfg: ConvertRobotConfig) -> dict:
     if cfg.lerobot_root is not None:
         indices = cfg.episode_indices
         if indices is None:
-            indices = range(lerobot_episode_count(cfg.lerobot_root, cfg.lerobot_repo_id))
+            indices = range(lerobot_episode_count(cfg.lerobot_root))
         jobs += [
             Job(
                 build_lerobot_episode,

@@ -119,32 +119,27 @@ def _human(edit: Callable[[Path], None]) -> Callable[[Path], list[str]]:
     return setup
 
 
-def _edit_rgb_timestamps(recording: Path, edit: Callable[[list[list[str]]], None]) -> None:
-    path = recording / "rgb_timestamps.csv"
-    rows = list(csv.reader(path.open()))
-    edit(rows)
-    with path.open("w", newline="") as f:
-        csv.writer(f).writerows(rows)
-
-
-def _truncated_timestamp(recording: Path) -> None:
-    def cut(rows: list[list[str]]) -> None:
-        rows[5][1] = rows[5][1][:3]
-
-    _edit_rgb_timestamps(recording, cut)
-
-
-def _decreasing_timestamps(recording: Path) -> None:
-    def swap(rows: list[list[str]]) -> None:
-        rows[10], rows[11] = rows[11], rows[10]
-
-    _edit_rgb_timestamps(recording, swap)
-
-
 def _edit_csv(path: Path, edit: Callable[[list[list[str]]], list[list[str]]]) -> None:
+    """Rewrite a CSV with ``edit`` applied to its data rows (the header kept)."""
     rows = list(csv.reader(path.open()))
     with path.open("w", newline="") as f:
         csv.writer(f).writerows([rows[0], *edit(rows[1:])])
+
+
+def _truncated_timestamp(recording: Path) -> None:
+    def cut(rows: list[list[str]]) -> list[list[str]]:
+        rows[4][1] = rows[4][1][:3]
+        return rows
+
+    _edit_csv(recording / "rgb_timestamps.csv", cut)
+
+
+def _decreasing_timestamps(recording: Path) -> None:
+    def swap(rows: list[list[str]]) -> list[list[str]]:
+        rows[9], rows[10] = rows[10], rows[9]
+        return rows
+
+    _edit_csv(recording / "rgb_timestamps.csv", swap)
 
 
 def _trajectory_covers_a_tenth(recording: Path) -> None:
