@@ -114,6 +114,16 @@ def swap_into_place(built: Path, output: Path, staging: Path) -> None:
         raise
 
 
+def check_output(output: Path, kind: tuple[str, str], overwrite: bool, option: str = "--overwrite=true") -> None:
+    """Before writing ``output``: restore what a killed run moved aside, then refuse an existing output unless
+    ``overwrite`` and it is the ``kind`` of folder the command writes (FileExistsError naming the option)."""
+    recover_stale_staging(output)
+    if output.exists() or output.is_symlink():
+        if not overwrite:
+            raise FileExistsError(f"{output}: output already exists (pass {option} to replace it)")
+        check_replaceable(output, kind, option)
+
+
 def check_replaceable(output: Path, kind: tuple[str, str], option: str = "--overwrite=true") -> None:
     """Refuse to replace ``output`` unless it is the ``kind`` of folder the command writes (its marker file)."""
     marker, what = kind

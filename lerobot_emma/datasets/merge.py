@@ -12,9 +12,8 @@ from pathlib import Path
 
 from lerobot_emma.outputs import (
     LEROBOT_DATASET,
-    check_replaceable,
+    check_output,
     lerobot_dataset_info,
-    recover_stale_staging,
     staging_for,
     swap_into_place,
 )
@@ -57,11 +56,7 @@ def merge_datasets(
 
     roots, output = [Path(r) for r in roots], Path(output).expanduser().resolve()
     check_mergeable(roots)
-    recover_stale_staging(output)
-    if output.exists() or output.is_symlink():
-        if not overwrite:
-            raise FileExistsError(f"{output}: output already exists (pass --overwrite=true to replace it)")
-        check_replaceable(output, LEROBOT_DATASET)
+    check_output(output, LEROBOT_DATASET, overwrite)
     with staging_for(output) as staging:
         built = staging / "dataset"
         aggregate_datasets(list(repo_ids), repo_id, roots=roots, aggr_root=built)

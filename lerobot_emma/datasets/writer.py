@@ -33,8 +33,7 @@ from lerobot_emma import schema
 from lerobot_emma.datasets.episode import Episode
 from lerobot_emma.outputs import (
     LEROBOT_DATASET,
-    check_replaceable,
-    recover_stale_staging,
+    check_output,
     staging_for,
     swap_into_place,
 )
@@ -204,14 +203,10 @@ def convert_jobs(
     output = Path(output).expanduser().resolve()
     if not jobs:
         raise ConversionError("nothing to convert: no input episodes")
-    recover_stale_staging(output)  # a previous dataset a killed run had moved aside is back before we look
-    if output.exists() or output.is_symlink():
-        if not overwrite:
-            raise ConversionError(f"{output}: output already exists (pass --overwrite=true to replace it)")
-        try:
-            check_replaceable(output, LEROBOT_DATASET)
-        except FileExistsError as exc:
-            raise ConversionError(str(exc)) from None
+    try:
+        check_output(output, LEROBOT_DATASET, overwrite)
+    except FileExistsError as exc:
+        raise ConversionError(str(exc)) from None
     with staging_for(output) as staging:
         runs = split_consecutive(len(jobs), num_workers)
         parts = [staging / "parts" / f"{i:05d}" for i in range(len(runs))]

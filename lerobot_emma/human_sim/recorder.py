@@ -45,8 +45,7 @@ from lerobot_emma.human_sim.motion import MANIPULATION, MotionScript, MotionStat
 from lerobot_emma.human_sim.render import render_video
 from lerobot_emma.outputs import (
     ARIA_RECORDING,
-    check_replaceable,
-    recover_stale_staging,
+    check_output,
     staging_for,
     swap_into_place,
 )
@@ -99,11 +98,7 @@ def record_episode(
     script = motion_script(task)
     layout = task_defs.make_task(task).sample_layout(np.random.default_rng(int(seed)))
     out = Path(out)
-    recover_stale_staging(out)
-    if out.exists() or out.is_symlink():
-        if not overwrite:
-            raise FileExistsError(f"{out}: already exists (pass overwrite=True / --overwrite to replace it)")
-        check_replaceable(out, ARIA_RECORDING)
+    check_output(out, ARIA_RECORDING, overwrite, option="overwrite=True / --overwrite=true")
     camera = cfg.camera
     model = mujoco.MjModel.from_xml_string(human_scene_xml(layout, camera))
     data = mujoco.MjData(model)
