@@ -25,3 +25,23 @@ def resize_to_height(images: Tensor, height: int) -> Tensor:
 def to_uint8_hwc(images: Tensor) -> Tensor:
     """(..., C, H, W) float images in [0, 1] to (..., H, W, C) uint8, rounded to the nearest level."""
     return (images.clamp(0.0, 1.0) * 255.0).round().to(torch.uint8).movedim(-3, -1)
+
+
+def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = None) -> Tensor:
+    """(N, C, H, W) images each translated by a random whole number of pixels in [-pad, pad] per axis.
+
+    DrQ's augmentation (Kostrikov et al. 2020): pad by replicating the edge, crop back to H x W at a random
+    offset. A conv encoder trained from scratch on a few dozen scenes otherwise memorises where things sit in
+    each training image instead of learning to find them.
+    """
+    if pad == 0:
+        return images
+    n, _, h, w = images.shape
+    padded = F.pad(images, (pad, pad, pad, pad), mode="replicate")
+    offsets = torch.randint(0, 2 * pad + 1, (n, 2), generator=generator, device=images.device)
+    rows = offsets[:, 0, None] + torch.arange(h, device=images.device)  # (N, H)
+    cols = offsets[:, 1, None] + torch.arange(w, device=images.device)  # (N, W)
+    batch = torch.arange(n, device=images.device)[:, None, None]
+    # (N, H, W, C) gathered from padded (N, C, H + 2p, W + 2p)
+    out = padded.permute(0, 2, 3, 1)[batch, rows[:, :, None], cols[:, None, :]]
+    return out.permute(0, 3, 1, 2)

@@ -22,8 +22,15 @@ staging folder beside ``dataset.root`` (the converters' convention, :mod:`lerobo
 is renamed into place only once complete.
 
 How each episode ended (success, or its failure reason: the task's ``collision`` / ``dropped`` / ... or ``timeout``
-when the episode time ran out first) is written to ``meta/episode_outcomes.json`` (:data:`OUTCOMES_FILE`), so that
-a pipeline can keep only the successful demonstrations (``lerobot-emma-convert-robot --episode_indices``).
+when the episode time ran out first) and how many frames it has is written to ``meta/episode_outcomes.json``
+(:data:`OUTCOMES_FILE`), so that a pipeline can keep only the successful demonstrations
+(``lerobot-emma-convert-robot --episode_indices``).
+
+``--stop_after_done_s=S`` ends an episode ``S`` seconds after its task is done (success or failure), as an operator
+ends a ``lerobot-record`` episode early once the task is complete; its frames are the first ones of the full-length
+episode. Without it every episode lasts ``episode_time_s``, as under ``lerobot-record``. What an expert does after
+the task is done (retreating to the ready pose it started from) is not a behaviour to imitate: those frames look
+like an episode's first ones to the policy, with the opposite motion to follow.
 """
 
 from __future__ import annotations
@@ -84,6 +91,7 @@ class SimRecordConfig:
     teleop: TeleoperatorConfig = field(default_factory=EmmaExpertConfig)  # --teleop.type=emma_expert
     dataset: DatasetRecordConfig = field(default_factory=DatasetRecordConfig)
     num_workers: int = 2  # processes recording episodes in parallel (one per core; at most one per episode)
+    stop_after_done_s: float | None = None  # end an episode this long after its task is done (None: episode_time_s)
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, EmmaSimConfig):
@@ -101,6 +109,8 @@ class SimRecordConfig:
             raise ValueError("--dataset.num_episodes must be >= 1 and --dataset.episode_time_s > 0")
         if self.num_workers < 1:
             raise ValueError(f"--num_workers must be >= 1, got {self.num_workers}")
+        if self.stop_after_done_s is not None and self.stop_after_done_s < 0:
+            raise ValueError(f"--stop_after_done_s must be >= 0 or unset, got {self.stop_after_done_s}")
 
 
 @dataclass(frozen=True)
@@ -109,7 +119,6 @@ class RecordingSummary:
 
     root: Path
     episodes: int
-    frames: int
     fps: int
     wall_s: float
     outcomes: tuple[dict, ...] = ()  # per episode, in order: see episode_outcome
@@ -118,6 +127,11 @@ class RecordingSummary:
     def successes(self) -> int:
         """Episodes the expert completed."""
         return sum(o["success"] for o in self.outcomes)
+
+    @property
+    def frames(self) -> int:
+        """Frames recorded, over all episodes."""
+        return sum(o["frames"] for o in self.outcomes)
 
     @property
     def realtime_factor(self) -> float:
@@ -172,8 +186,8 @@ def _create_dataset(dataset: DatasetRecordConfig, robot: EmmaSim, root: Path) ->
     )
 
 
-def episode_outcome(info: dict, index: int, seed: int) -> dict:
-    """How an episode ended, from the env's ``info``: success, stages reached, and the failure (or ``timeout``)."""
+def episode_outcome(info: dict, index: int, seed: int, frames: int) -> dict:
+    """How an episode ended, from the env's ``info``: success, stages reached, the failure (or ``timeout``), length."""
     success = bool(info["is_success"])
     failure = info["failure"] or ("" if success else "timeout")
     return {
@@ -182,7 +196,12 @@ def episode_outcome(info: dict, index: int, seed: int) -> dict:
         "success": success,
         "stages_reached": int(info["stages_reached"]),
         "failure": failure,
+        "frames": frames,
     }
+
+
+def _task_done(info: dict) -> bool:
+    return bool(info["is_success"]) or bool(info["failure"])
 
 
 def read_outcomes(root: Path) -> list[dict]:
@@ -200,6 +219,7 @@ def record_episodes(cfg: SimRecordConfig, episodes: range, root: Path) -> list[d
     teleop_action_processor, robot_action_processor, robot_observation_processor = make_default_processors()
     dataset = _create_dataset(cfg.dataset, robot, root)
     n_frames = episode_frames(cfg.dataset.episode_time_s, cfg.dataset.fps)
+    after_done = None if cfg.stop_after_done_s is None else round(cfg.stop_after_done_s * cfg.dataset.fps)
     outcomes = []
     try:
         with VideoEncodingManager(dataset):
@@ -208,7 +228,9 @@ def record_episodes(cfg: SimRecordConfig, episodes: range, root: Path) -> list[d
             for k, index in enumerate(episodes):
                 if k > 0:
                     robot.new_episode()
-                for _ in range(n_frames):  # lerobot-record's record_loop, without its sleep
+                frames, done_at = 0, None
+                while frames < n_frames and (done_at is None or frames - done_at < after_done):
+                    # lerobot-record's record_loop, without its sleep
                     obs = robot.get_observation()
                     observation_frame = build_dataset_frame(
                         dataset.features, robot_observation_processor(obs), prefix=OBS_STR
@@ -217,8 +239,11 @@ def record_episodes(cfg: SimRecordConfig, episodes: range, root: Path) -> list[d
                     robot.send_action(robot_action_processor((action, obs)))
                     action_frame = build_dataset_frame(dataset.features, action, prefix=ACTION)
                     dataset.add_frame({**observation_frame, **action_frame, "task": cfg.dataset.single_task})
+                    frames += 1
+                    if done_at is None and after_done is not None and _task_done(robot.info):
+                        done_at = frames
                 dataset.save_episode()
-                outcomes.append(episode_outcome(robot.info, index, cfg.robot.seed + index))
+                outcomes.append(episode_outcome(robot.info, index, cfg.robot.seed + index, frames))
                 logger.info(
                     "sim recorder: episode %d (seed %d) recorded: %s",
                     index,
@@ -308,9 +333,8 @@ def record_sim(cfg: SimRecordConfig) -> RecordingSummary:
             raise RuntimeError(f"{merged}: {total} episodes merged, {dataset.num_episodes} recorded")
         (merged / OUTCOMES_FILE).write_text(json.dumps(outcomes, indent=1))
         swap_into_place(merged, root, staging)
-    frames = dataset.num_episodes * episode_frames(dataset.episode_time_s, dataset.fps)
     wall_s = time.perf_counter() - start
-    summary = RecordingSummary(root, dataset.num_episodes, frames, dataset.fps, wall_s, tuple(outcomes))
+    summary = RecordingSummary(root, dataset.num_episodes, dataset.fps, wall_s, tuple(outcomes))
     if dataset.push_to_hub:
         LeRobotDataset(dataset.repo_id, root=root).push_to_hub(tags=dataset.tags, private=dataset.private)
     return summary

@@ -97,7 +97,8 @@ class Scale:
     workers: int = 1  # processes of the sim recorder, the converters and the resize tool
     image_size: int = schema.IMAGE_SHAPE[0]  # camera resolution of the recordings, datasets and evaluation env
     held_out_episodes: int = 0  # learn: held-out human and static demonstrations (open-loop chunk errors)
-    trim_idle_tail_s: float | None = None  # robot converter: keep this long after the expert's last command change
+    stop_after_done_s: float | None = None  # sim recorder: end each episode this long after its task is done
+    robot_repeats: int = 1  # learn: the static robot episodes appear this often in EMMA's co-training merge
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
@@ -109,11 +110,14 @@ SCALES = {
     ),
     # eval_episodes: the test seeds; "control": trained on static + mobile robot data, no human data.
     # Cameras at the CPU preset's 64 px from the start: rendering three 224-px cameras was the recorder's and the
-    # evaluation's largest cost, and the policy resizes to 64 px anyway. Robot episodes end 0.5 s after the expert's
-    # last command change: the fixed-length recordings' idle tails were 36% of the frames and taught standing still.
+    # evaluation's largest cost, and the policy resizes to 64 px anyway. Robot episodes end 0.5 s after the task is
+    # done: the expert's retreat to its ready pose after a handover (a quarter of a static episode) looks like an
+    # episode's start to the policy, with the opposite motion to follow, and fixed-length idle tails taught standing.
+    # The static episodes enter EMMA's merge twice: LeRobot's sampler draws frames uniformly, so this makes its
+    # batches about half robot, half human (the joints head learns from robot samples only; once, a third).
     "learn": Scale(
         *(40, 50, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
-        *(3, 5, 2, 64, 5, 0.5),
+        *(3, 5, 2, 64, 5, 0.5, 2),
     ),
 }
 LEARN = "learn"
@@ -234,6 +238,8 @@ class Pipeline:
             "--dataset.streaming_encoding=true",
             f"--num_workers={self.workers}",
         ]
+        if self.scale.stop_after_done_s is not None:
+            cmd.append(f"--stop_after_done_s={self.scale.stop_after_done_s}")
         self.run(f"record {name or mode} robot episodes with the sim recorder", cmd, root / OUTCOMES_FILE)
         return root
 
@@ -266,8 +272,6 @@ class Pipeline:
         cmd += [f"--output={out}", f"--repo_id=local/emma_{out.name}", f"--convert.task={TASK_TEXT}"]
         cmd += self.image_flags()
         cmd += [f"--num_workers={self.workers}"]
-        if self.scale.trim_idle_tail_s is not None:
-            cmd.append(f"--convert.trim_idle_tail_s={self.scale.trim_idle_tail_s}")
         title = f"convert {raw.name.removeprefix('raw_')} episodes"
         if episode_indices is not None:
             cmd.append(f"--episode_indices=[{','.join(map(str, episode_indices))}]")
@@ -669,12 +673,13 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
         robot[mode] = pipe.convert_robot(raw, kept)
     human = pipe.convert_human(raw_human)
     height = int(PRESETS["cpu"]["image_size"])
-    cotrain = pipe.resize(pipe.merge("cotrain", [human, robot["static"]]), height)
+    cotrain = pipe.resize(pipe.merge("cotrain", [human] + [robot["static"]] * scale.robot_repeats), height)
     control = pipe.resize(pipe.merge("control", [robot["static"], robot["mobile"]]), height)
     held_out = learn_held_out(pipe, seeds, height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
+    repeats = f" (x{scale.robot_repeats} in the merge)" if scale.robot_repeats > 1 else ""
     data = {
-        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos"),
+        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos" + repeats),
         "control": (control, f"{n['static']} static + {n['mobile']} mobile robot demos"),
     }
     # The variants train and evaluate concurrently, one core each: on 2 cores that is twice the throughput of

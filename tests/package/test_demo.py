@@ -119,6 +119,10 @@ def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pyte
         schema.Embodiment.ROBOT,
     }
     assert _embodiments(work / "control_64", "local/emma_control_64") == {schema.Embodiment.ROBOT}
+    # The static episodes enter EMMA's merge twice; the kept one ended 0.5 s after its task was done, not at 10 s.
+    assert LeRobotDataset("local/emma_cotrain", root=work / "cotrain").num_episodes == 1 + 2 * 1
+    kept = [o for o in json.loads((work / "raw_robot_static/meta/episode_outcomes.json").read_text()) if o["success"]]
+    assert [o["frames"] < 10 * 30 for o in kept] == [True]
 
     stages = list(demo.stage_names())
     note_text = note.read_text()

@@ -146,3 +146,42 @@ def test_streaming_encoding_records_the_same_episodes(reference: LeRobotDataset,
     summary = record_sim(cfg)
     assert summary.root == root and summary.frames == 2 * episode_frames(EPISODE_S, 30)
     assert_same_recording(LeRobotDataset("local/emma_sim_record_test", root=root), reference)
+
+
+@pytest.mark.slow
+def test_stop_after_done_ends_each_episode_that_long_after_its_task_is_done(tmp_path: Path) -> None:
+    """``--stop_after_done_s``: the episode is the full one's first frames, up to 0.2 s after the task's end.
+
+    The task's end comes from the env and expert stepped directly, without the recorder (no cameras).
+    """
+    from lerobot_emma.envs.env import EmmaEnv
+    from lerobot_emma.envs.expert import ScriptedExpert
+
+    seed = 1001  # the static expert completes this handover
+    env = EmmaEnv("handover_wine", static=True, image_size=32, render_cameras=False)
+    env.reset(seed=seed)
+    expert = ScriptedExpert(env.task_def, env.sim, "static")
+    states = []
+    terminated = False
+    while not terminated:
+        states.append(env._observation()["agent_pos"])
+        _, _, terminated, _, info = env.step(expert.act())
+    assert info["is_success"], "the reference episode must end in success"
+    expected = len(states) + round(0.2 * 30)
+
+    root = tmp_path / "ds"
+    flags = common_flags(root, seed, 1)
+    flags = [f.replace("image_size=64", "image_size=32").replace(f"time_s={EPISODE_S}", "time_s=20") for f in flags]
+    flags += [f"--robot.calibration_dir={tmp_path / 'calibration'}", "--num_workers=1", "--stop_after_done_s=0.2"]
+    cfg = draccus.parse(SimRecordConfig, args=flags)
+    summary = record_sim(cfg)
+    outcome = {"episode_index": 0, "seed": seed, "success": True, "stages_reached": 3, "failure": ""}
+    assert summary.frames == expected and read_outcomes(root) == [outcome | {"frames": expected}]
+    ds = LeRobotDataset("local/emma_sim_record_test", root=root)
+    assert ds.num_frames == expected
+    joints = len(states[0])  # the recorded state starts with the joint positions (robot_observation.STATE_LAYOUT)
+    recorded = np.stack([np.asarray(ds.hf_dataset[i]["observation.state"][:joints]) for i in range(len(states))])
+    np.testing.assert_allclose(recorded, np.stack(states), atol=1e-5)
+
+    with pytest.raises(ValueError, match="stop_after_done_s must be >= 0"):
+        SimRecordConfig(dataset=cfg.dataset, stop_after_done_s=-1.0)

@@ -59,6 +59,9 @@ PRESETS: dict[str, dict[str, object]] = {
         "head_hidden_dim": 128,
         "dropout": 0.0,  # attention dropout forces PyTorch's slow attention path (a third of the update time)
         "n_action_steps": 10,
+        "image_shift": 4,  # a small encoder from scratch on a few dozen scenes memorises them without it
+        "optimizer_lr": 5e-4,  # a small model from random init: 1e-4 was still far from fitting after 6000 steps
+        "optimizer_lr_backbone": 5e-4,
         "use_amp": True,  # bf16 autocast in lerobot-train and lerobot-eval (AMX-bf16 CPUs run convs 1.5-3x faster)
     },
 }
@@ -82,6 +85,8 @@ class EmmaConfig(PreTrainedConfig):
         backbone_stages: ResNet stages (or convnet blocks) kept (1-4); fewer gives shallower, faster stems.
         image_size: images are resized to this height (width keeps the aspect ratio) before the backbone;
             None keeps the dataset resolution.
+        image_shift: training-time random-shift augmentation (:func:`lerobot_emma.images.random_shift`), in
+            pixels of the resized image; 0 disables it. Never applied at inference.
         n_image_tokens / n_proprio_tokens / n_waypoint_tokens: latent tokens emitted by each stem.
         dim_model, n_heads, dim_feedforward, n_layers, dropout: trunk (and stem attention) sizes.
         use_phase_modulation: phase-aware control at inference (paper IV-C); False is the ablation and the
@@ -116,6 +121,7 @@ class EmmaConfig(PreTrainedConfig):
     pretrained_backbone_weights: str | None = None
     backbone_stages: int = 4
     image_size: int | None = 112
+    image_shift: int = 0
     n_image_tokens: int = 16
     n_proprio_tokens: int = 8
     n_waypoint_tokens: int = 4
@@ -172,6 +178,8 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(
                 f"backbone_stages must be in 1..4 (ResNet layer1..4 / convnet blocks), got {self.backbone_stages}"
             )
+        if self.image_shift < 0:
+            raise ValueError(f"image_shift must be >= 0 pixels, got {self.image_shift}")
         if self.image_size is not None and self.image_size < 32:
             raise ValueError(f"image_size must be >= 32 pixels or None, got {self.image_size}")
         if self.max_linear_velocity <= 0 or self.max_angular_velocity <= 0:

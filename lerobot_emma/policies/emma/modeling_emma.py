@@ -40,7 +40,7 @@ from torchvision.ops.misc import FrozenBatchNorm2d
 
 from lerobot_emma import schema
 from lerobot_emma.geometry import se2_relative
-from lerobot_emma.images import resize_to_height
+from lerobot_emma.images import random_shift, resize_to_height
 from lerobot_emma.lerobot_compat import use_column_queries
 from lerobot_emma.phase_control import arm_hold_mask, modulate_navigation
 
@@ -228,6 +228,8 @@ class EmmaModel(nn.Module):
     def _images(self, x: Tensor) -> Tensor:
         if self.config.image_size is not None:
             x = resize_to_height(x, self.config.image_size)
+        if self.training:
+            x = random_shift(x, self.config.image_shift)
         return (x - self.image_mean) / self.image_std
 
     def forward(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
