@@ -151,7 +151,9 @@ def test_the_sim_recorder_writes_each_episodes_outcome(tmp_path: Path) -> None:
         num_workers=1,
     )
     summary = record_sim(cfg)
-    expected = [{"episode_index": 0, "seed": 1000, "success": False, "stages_reached": 0, "failure": "timeout"}]
+    expected = [
+        {"episode_index": 0, "seed": 1000, "success": False, "stages_reached": 0, "failure": "timeout", "frames": 6}
+    ]
     assert read_outcomes(tmp_path / "ds") == list(summary.outcomes) == expected and summary.successes == 0
     with pytest.raises(FileNotFoundError, match="no episode outcomes"):
         read_outcomes(tmp_path)
