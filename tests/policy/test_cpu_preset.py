@@ -10,21 +10,32 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
-from lerobot_emma.policies.emma.configuration_emma import PRESETS, EmmaConfig
+from lerobot_emma.policies.emma.configuration_emma import PRESETS, EmmaConfig, bf16_autocast_is_native
 from lerobot_emma.policies.emma.modeling_emma import ConvNetBackbone, EmmaPolicy
 from tests.policy.tiny import REPO_ID
 
 
 def test_preset_fills_defaults_and_explicit_values_win() -> None:
-    config = EmmaConfig(preset="cpu", n_layers=3)
-    for name, value in PRESETS["cpu"].items():
-        assert getattr(config, name) == (3 if name == "n_layers" else value), name
+    config = EmmaConfig(preset="cpu", n_layers=3, device="cpu")
+    expected = {**PRESETS["cpu"], "n_layers": 3, "use_amp": bf16_autocast_is_native("cpu")}
+    for name, value in expected.items():
+        assert getattr(config, name) == value, name
     assert config.preset is None  # expanded: a saved config reloads to the same fields
     reloaded = EmmaConfig(**{f.name: getattr(config, f.name) for f in fields(config) if f.init})
     assert all(getattr(reloaded, f.name) == getattr(config, f.name) for f in fields(config) if f.init)
     with pytest.raises(ValueError, match="unknown EMMA preset 'gpu'"):
         EmmaConfig(preset="gpu")
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_preset_autocasts_to_bf16_only_where_bf16_is_native(monkeypatch: pytest.MonkeyPatch, native: bool) -> None:
+    """An AVX2-only CPU emulates bf16: the preset's training step measured 3.0 s there against 0.2 s in fp32."""
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: native)
+    assert EmmaConfig(preset="cpu", device="cpu").use_amp is native
+    assert EmmaConfig(preset="cpu", device="cuda").use_amp  # the CUDA autocast path is native
 
 
 @pytest.mark.slow
@@ -41,7 +52,8 @@ def test_cpu_preset_checkpoint_trains_and_runs_in_lerobot_eval(
     run_command(train, timeout=400)
     checkpoint = out / "checkpoints" / "last" / "pretrained_model"
     saved = json.loads((checkpoint / "config.json").read_text())
-    assert saved["vision_backbone"] == "convnet" and saved["use_amp"] and saved["preset"] is None
+    assert saved["vision_backbone"] == "convnet" and saved["preset"] is None
+    assert saved["use_amp"] == bf16_autocast_is_native("cpu")
     policy = EmmaPolicy.from_pretrained(checkpoint)
     assert isinstance(policy.model.ego_backbone, ConvNetBackbone) and policy.config.n_action_steps == 10
 

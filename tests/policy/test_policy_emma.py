@@ -340,6 +340,7 @@ def test_a_non_finite_input_holds_the_arms_and_stops_the_base(tiny_dataset, capl
     obs = {k: v for k, v in collate(dataset, [N_FRAMES + 5, N_FRAMES + 9]).items() if k.startswith("observation.")}
     policy.reset()
     healthy = post(policy.select_action(pre(dict(obs))))
+    healthy_obs = dict(obs)
     obs[key] = obs[key].clone()
     obs[key][1, 0] = math.nan
     policy.reset()
@@ -357,3 +358,12 @@ def test_a_non_finite_input_holds_the_arms_and_stops_the_base(tiny_dataset, capl
     torch.testing.assert_close(commands[:, 1, :14], held.expand(4, 14))
     np.testing.assert_array_equal(commands[:, 1, 14:].numpy(), 0.0)
     assert caplog.text.count(f"{key} is not finite") == 1  # said once per episode
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        policy.reset()  # ...and counted: sample 1 held on all 4 of the 2 x 4 steps
+    assert "held and the base stopped on 4 of the last episode's 8 steps" in caplog.text
+    with caplog.at_level("WARNING"):
+        policy.select_action(pre(dict(healthy_obs)))
+        caplog.clear()
+        policy.reset()
+    assert caplog.text == ""  # a healthy episode says nothing

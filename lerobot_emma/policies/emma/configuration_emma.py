@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from dataclasses import MISSING, dataclass, field, fields
 
+import torch
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig, CosineDecayWithWarmupSchedulerConfig
 
@@ -62,9 +63,20 @@ PRESETS: dict[str, dict[str, object]] = {
         "image_shift": 4,  # a small encoder from scratch on a few dozen scenes memorises them without it
         "optimizer_lr": 5e-4,  # a small model from random init: 1e-4 was still far from fitting after 6000 steps
         "optimizer_lr_backbone": 5e-4,
-        "use_amp": True,  # bf16 autocast in lerobot-train and lerobot-eval (AMX-bf16 CPUs run convs 1.5-3x faster)
+        # bf16 autocast in lerobot-train and lerobot-eval, where bf16 is native (`bf16_autocast_is_native`): AMX-bf16
+        # CPUs run the convs 1.5-3x faster; an AVX2-only CPU emulates bf16 and trains ~10x slower than in fp32.
+        "use_amp": True,
     },
 }
+
+
+def bf16_autocast_is_native(device: str | None) -> bool:
+    """Whether bf16 autocast runs natively on ``device``: CUDA, or a CPU with AMX or AVX-512 BF16 instructions."""
+    if device is not None and device.startswith("cuda") or device is None and torch.cuda.is_available():
+        return True
+    if device not in (None, "cpu"):
+        return False
+    return torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported()
 
 
 @PreTrainedConfig.register_subclass("emma")
@@ -87,6 +99,9 @@ class EmmaConfig(PreTrainedConfig):
             None keeps the dataset resolution.
         image_shift: training-time random-shift augmentation (:func:`lerobot_emma.images.random_shift`), in
             pixels of the resized image; 0 disables it. Never applied at inference.
+        proprio_dropout: training-time probability of hiding a sample's proprioception tokens from the trunk,
+            so that the actions cannot be read off the state alone (the "copycat" failure of behaviour
+            cloning); 0 disables it. Never applied at inference.
         n_image_tokens / n_proprio_tokens / n_waypoint_tokens: latent tokens emitted by each stem.
         dim_model, n_heads, dim_feedforward, n_layers, dropout: trunk (and stem attention) sizes.
         use_phase_modulation: phase-aware control at inference (paper IV-C); False is the ablation and the
@@ -122,6 +137,7 @@ class EmmaConfig(PreTrainedConfig):
     backbone_stages: int = 4
     image_size: int | None = 112
     image_shift: int = 0
+    proprio_dropout: float = 0.0
     n_image_tokens: int = 16
     n_proprio_tokens: int = 8
     n_waypoint_tokens: int = 4
@@ -180,6 +196,8 @@ class EmmaConfig(PreTrainedConfig):
             )
         if self.image_shift < 0:
             raise ValueError(f"image_shift must be >= 0 pixels, got {self.image_shift}")
+        if not 0.0 <= self.proprio_dropout < 1.0:
+            raise ValueError(f"proprio_dropout must be in [0, 1), got {self.proprio_dropout}")
         if self.image_size is not None and self.image_size < 32:
             raise ValueError(f"image_size must be >= 32 pixels or None, got {self.image_size}")
         if self.max_linear_velocity <= 0 or self.max_angular_velocity <= 0:
@@ -193,7 +211,7 @@ class EmmaConfig(PreTrainedConfig):
         defaults = {f.name: f.default for f in fields(self) if f.default is not MISSING}
         for key, value in PRESETS[name].items():
             if getattr(self, key) == defaults[key]:
-                setattr(self, key, value)
+                setattr(self, key, value and bf16_autocast_is_native(self.device) if key == "use_amp" else value)
         self.preset = None
 
     def get_optimizer_preset(self) -> AdamWConfig:

@@ -52,6 +52,8 @@ logger = logging.getLogger(__name__)
 _S = schema.ACTION_SLICES
 HUMAN, ROBOT = int(schema.Embodiment.HUMAN), int(schema.Embodiment.ROBOT)
 HEADS = ("joints", "ee", "nav", "phase")
+#: Logged at ``reset`` after an episode in which non-finite inputs made samples hold (steps summed over samples).
+HELD_LOG = "EMMA policy: the arms held and the base stopped on %d of the last episode's %d steps (non-finite input)"
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 V_WRIST = schema.OBS_VALID_NAMES.index("wrist_images")
@@ -282,6 +284,10 @@ class EmmaModel(nn.Module):
         no_wrist = torch.ones(b, dtype=torch.bool, device=device)
         no_wrist[wrist_rows] = False
         ignore[:, start : start + 2 * n_img] = no_wrist[:, None]
+        if self.training and cfg.proprio_dropout > 0:
+            proprio_start = start + 2 * n_img
+            hidden = torch.rand(b, device=device) < cfg.proprio_dropout
+            ignore[:, proprio_start : proprio_start + cfg.n_proprio_tokens] |= hidden[:, None]
         ignore[:, -cfg.n_waypoint_tokens :] = (wp_valid < 0.5)[:, None]
         out = self.trunk(torch.cat(tokens, dim=1), src_key_padding_mask=ignore)[:, : cfg.chunk_size]
         return {
@@ -315,9 +321,14 @@ class EmmaPolicy(PreTrainedPolicy):
         return [{"params": rest}, {"params": backbone, "lr": self.config.optimizer_lr_backbone}]
 
     def reset(self) -> None:
+        """Start an episode; says how many steps of the previous one held because of a non-finite input."""
+        if getattr(self, "_held_steps", 0):
+            logger.warning(HELD_LOG, self._held_steps, self._steps)
         self._action_queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
         self._last_command: Tensor | None = None  # (B, 16), the last command select_action emitted
         self._warned: set[str] = set()
+        self._planned_holds = 0  # samples of the last planned chunk that hold (non-finite input)
+        self._held_steps = self._steps = 0  # since reset, summed over the batch's samples
 
     # ------------------------------------------------------------------ training
     def per_head_losses(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], dict[str, Tensor], Tensor]:
@@ -393,6 +404,7 @@ class EmmaPolicy(PreTrainedPolicy):
             use_phase_modulation=self.config.use_phase_modulation,
         )
         out = torch.from_numpy(commands).to(device=joints.device, dtype=torch.float32)
+        self._planned_holds = int(broken.sum())
         if broken.any():  # hold the arms, stop the base
             out[broken, :, :14] = self._hold_joints(batch[RAW_STATE].float(), broken)[:, None]
             out[broken, :, 14:] = 0.0
@@ -439,6 +451,8 @@ class EmmaPolicy(PreTrainedPolicy):
             chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         self._last_command = self._action_queue.popleft()
+        self._held_steps += self._planned_holds
+        self._steps += self._last_command.shape[0]
         return self._last_command
 
 
