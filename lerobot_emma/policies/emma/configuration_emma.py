@@ -64,7 +64,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "optimizer_lr": 5e-4,  # a small model from random init: 1e-4 was still far from fitting after 6000 steps
         "optimizer_lr_backbone": 5e-4,
         # bf16 autocast in lerobot-train and lerobot-eval, where bf16 is native (`bf16_autocast_is_native`): AMX-bf16
-        # CPUs run the convs 1.5-3x faster; an AVX2-only CPU emulates bf16 and trains ~10x slower than in fp32.
+        # CPUs run the convs 1.5-3x faster; an AVX2-only CPU emulates bf16 (3.0 s per training step vs 0.2 s in fp32).
         "use_amp": True,
     },
 }
