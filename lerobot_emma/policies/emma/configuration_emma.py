@@ -210,8 +210,10 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(f"unknown EMMA preset {name!r}; choose one of {sorted(PRESETS)}")
         defaults = {f.name: f.default for f in fields(self) if f.default is not MISSING}
         for key, value in PRESETS[name].items():
+            if key == "use_amp":
+                value = value and bf16_autocast_is_native(self.device)
             if getattr(self, key) == defaults[key]:
-                setattr(self, key, value and bf16_autocast_is_native(self.device) if key == "use_amp" else value)
+                setattr(self, key, value)
         self.preset = None
 
     def get_optimizer_preset(self) -> AdamWConfig:
