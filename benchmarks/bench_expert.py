@@ -1,7 +1,8 @@
 """Benchmark: success of the scripted ``emma_expert`` on the EMMA tasks (staged, paper Fig. 5 style).
 
-For each task, the mobile expert runs ``--expert-seeds`` seeded episodes (physics only, cameras off) and the
-table reports full-task success and the cumulative success per subtask stage. Baseline measured in the same
+For each task and expert mode (``mobile``: the whole task; ``static``: the arm-only segment in the static layout,
+the static robot demonstrations), the expert runs ``--expert-seeds`` seeded episodes (physics only, cameras off)
+and the table reports full-task success and the cumulative success per subtask stage. Baseline measured in the same
 process on the same seeds: the robot holding its ready pose (zero command change), which must score 0 %:
 it shows that success is detected from the scene, not granted.
 
@@ -27,7 +28,18 @@ from lerobot_emma.envs.sim import READY_JOINTS  # noqa: E402
 NAME = "expert"
 TARGET = 0.9
 TASKS = ("handover_wine", "table_service")
-COLUMNS = ("task", "policy", "seeds", "success %", "stages (cumulative %)", "failures", "sim s / ep", "wall s / ep")
+MODES = ("mobile", "static")
+COLUMNS = (
+    "task",
+    "mode",
+    "policy",
+    "seeds",
+    "success %",
+    "stages (cumulative %)",
+    "failures",
+    "sim s / ep",
+    "wall s / ep",
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,19 +47,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--expert-tasks", nargs="+", default=list(TASKS), choices=list(TASKS) + ["handover_wine_scene_gen"]
     )
+    parser.add_argument("--expert-modes", nargs="+", default=list(MODES), choices=list(MODES))
     parser.add_argument("--baseline-seeds", type=int, default=5, help="episodes of the hold-still baseline per task")
 
 
-def run_episodes(task: str, seeds: range, policy: str, quiet: bool = False) -> dict:
+def run_episodes(task: str, seeds: range, policy: str, quiet: bool = False, mode: str = "mobile") -> dict:
     """Run episodes with the expert (``policy='expert'``) or the hold-still baseline; aggregate stages."""
-    env = EmmaEnv(task, render_cameras=False)
+    env = EmmaEnv(task, static=mode == "static", render_cameras=False)
     reached, failures, steps, wall = [], {}, [], []
     hold = np.concatenate([READY_JOINTS, [0.0, 0.0]])
     max_steps = int(env.task_def.episode_seconds * env.fps)
-    for seed in tqdm(seeds, desc=f"{task} {policy}", disable=quiet, leave=False):
+    for seed in tqdm(seeds, desc=f"{task} {mode} {policy}", disable=quiet, leave=False):
         t0 = time.perf_counter()
         env.reset(seed=seed)
-        expert = ScriptedExpert(env.task_def, env.sim, "mobile") if policy == "expert" else None
+        expert = ScriptedExpert(env.task_def, env.sim, mode) if policy == "expert" else None
         info: dict = {}
         n_steps = 0
         for n_steps in range(1, max_steps + 1):  # noqa: B007  (the count is used after the loop)
@@ -81,29 +94,31 @@ def run_episodes(task: str, seeds: range, policy: str, quiet: bool = False) -> d
 def run(args: argparse.Namespace) -> dict:
     quiet = getattr(args, "quiet", False)
     rows, notes = [], []
+    policies = (("hold still (baseline)", getattr(args, "baseline_seeds", 5)), ("expert", args.expert_seeds))
     for task in getattr(args, "expert_tasks", TASKS):
-        for policy, n in (("hold still (baseline)", getattr(args, "baseline_seeds", 5)), ("expert", args.expert_seeds)):
-            res = run_episodes(task, range(n), "expert" if policy == "expert" else "hold", quiet)
-            rows.append(
-                {
-                    "task": task,
-                    "policy": policy,
-                    "seeds": res["seeds"],
-                    "success %": f"{100 * res['success']:.0f}",
-                    "stages (cumulative %)": res["stages"],
-                    "failures": res["failures"],
-                    "sim s / ep": f"{res['sim_s']:.1f}",
-                    "wall s / ep": f"{res['wall_s']:.1f}",
-                }
-            )
-            if policy == "expert":
-                verdict = "PASS" if res["success"] >= TARGET else "MISS"
-                notes.append(
-                    f"{verdict}: {task} expert success {100 * res['success']:.0f} % on {res['seeds']} seeds "
-                    f"(target >= {100 * TARGET:.0f} % on 50)"
+        for mode in getattr(args, "expert_modes", MODES):
+            for policy, n in policies:
+                res = run_episodes(task, range(n), "expert" if policy == "expert" else "hold", quiet, mode)
+                rows.append(
+                    {
+                        "task": task,
+                        "mode": mode,
+                        "policy": policy,
+                        "seeds": res["seeds"],
+                        "success %": f"{100 * res['success']:.0f}",
+                        "stages (cumulative %)": res["stages"],
+                        "failures": res["failures"],
+                        "sim s / ep": f"{res['sim_s']:.1f}",
+                        "wall s / ep": f"{res['wall_s']:.1f}",
+                    }
                 )
+            verdict = "PASS" if res["success"] >= TARGET else "MISS"
+            notes.append(
+                f"{verdict}: {task} {mode} expert success {100 * res['success']:.0f} % on {res['seeds']} seeds "
+                f"(target >= {100 * TARGET:.0f} % on 50)"
+            )
     notes.append("physics only (cameras off); wall time on a shared 2-core machine is contended")
-    return {"title": "Scripted expert success (mobile mode)", "columns": COLUMNS, "rows": rows, "notes": notes}
+    return {"title": "Scripted expert success", "columns": COLUMNS, "rows": rows, "notes": notes}
 
 
 if __name__ == "__main__":

@@ -190,7 +190,8 @@ class ScriptedExpert:
     def _handover(self) -> Iterator[np.ndarray]:
         task: HandoverWine = self.task  # type: ignore[assignment]
         stem = self.to_base(self.sim.data.site("wine_glass_grasp").xpos)
-        side = "left" if stem[1] > 0.02 else "right"
+        # The arm nearer the stem; in the static layout the person stands within the right arm's reach only.
+        side = "left" if stem[1] > 0.02 and self.mode == "mobile" else "right"
         sy = 1.0 if side == "left" else -1.0
         mount = np.array(self.ik.rig.left_mount.pos if side == "left" else self.ik.rig.right_mount.pos)
         yaw = math.atan2(stem[1] - mount[1], stem[0] - mount[0])

@@ -33,8 +33,8 @@ hand-eye geometry shared with ``lerobot_emma.embodiment.rig``)
       table height, 0.74 m ahead.
     * Cameras: ``ego`` (Aria head camera) at 1.6 m, 0.1 m ahead of the base origin, looking forward,
       tilted 35 deg down, fovy 90 deg; ``wrist_left`` / ``wrist_right`` (D405-like, fovy 58 deg) on each
-      ``gripper_link`` (after wrist_rotate), 7 cm above the approach axis, tilted 45 deg toward the
-      fingertips.
+      ``gripper_link`` (after wrist_rotate), 7 cm above the approach axis (on the side that is up when the
+      arm hangs inverted), tilted 45 deg down toward the fingertips.
     * Collisions: robot geoms collide with the world (contype 2, conaffinity 1) but not with each other;
       world geoms use contype = conaffinity = 1. Arm-vs-arm checks are left to the task code.
 """
@@ -49,7 +49,7 @@ import mujoco
 import numpy as np
 
 from lerobot_emma.embodiment import viperx as vx
-from lerobot_emma.embodiment.rig import ArmMount, RigGeometry, rot_rpy
+from lerobot_emma.embodiment.rig import ArmMount, RigGeometry, mount_transform, rot_rpy
 
 __all__ = [
     "ARM_ACTUATOR_SUFFIXES",
@@ -110,8 +110,13 @@ def _sub(parent: ET.Element, tag: str, attrs: dict[str, str] | None = None, **kw
     return ET.SubElement(parent, tag, {**(attrs or {}), **kw})
 
 
-def _look_xyaxes(tilt: float) -> str:
-    """Camera ``xyaxes`` looking along +x of its body, pitched down by ``tilt`` rad (image right = -y)."""
+def _look_xyaxes(tilt: float, upside_down: bool = False) -> str:
+    """Camera ``xyaxes`` looking along +x of its body, pitched down by ``tilt`` rad (image right = -y).
+
+    ``upside_down``: for a body whose z points down in the world (an inverted arm's gripper): pitched toward
+    the body's +z and with image up along its -z, so the image is upright and looks down in the world."""
+    if upside_down:
+        return _f(0.0, 1.0, 0.0, math.sin(tilt), 0.0, -math.cos(tilt))
     return _f(0.0, -1.0, 0.0, math.sin(tilt), 0.0, math.cos(tilt))
 
 
@@ -163,12 +168,14 @@ def viperx_arm_parts(
     wrist_tilt_deg: float = 45.0,
     pos: tuple[float, float, float] = (0.0, 0.0, 0.0),
     quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0),
+    inverted: bool = False,
 ) -> ArmParts:
     """Build one ViperX 300s arm from the ``viperx`` table; ``base_link`` placed at ``pos``/``quat`` (wxyz).
 
     Bodies sit at the cumulative URDF joint origins (all frames parallel to ``base_link`` at home), hinge
     axes and limits come from ``joint_frames_at_home()`` / ``ARM_JOINTS``, the fingers slide with the
-    table's finger travel and the ``<prefix>ee`` site sits at ``ee_gripper_link``.
+    table's finger travel and the ``<prefix>ee`` site sits at ``ee_gripper_link``. ``inverted`` (the arm
+    hangs with ``base_link`` z down) puts the wrist camera on the gripper's -z side, which is then its top.
     """
     frames = vx.joint_frames_at_home()
     dark, light = "0.15 0.15 0.15 1", "0.55 0.55 0.6 1"
@@ -219,8 +226,8 @@ def viperx_arm_parts(
             gripper_link,
             "camera",
             name=wrist_camera,
-            pos="0.03 0 0.07",
-            xyaxes=_look_xyaxes(tilt),
+            pos=_f(0.03, 0.0, -0.07 if inverted else 0.07),
+            xyaxes=_look_xyaxes(tilt, upside_down=inverted),
             fovy=_f(wrist_fovy_deg),
         )
     fingers = _sub(gripper_link, "body", name=f"{prefix}fingers_link", pos=_f(*(vx.EE_ARM_OFFSET + vx.FINGERS_OFFSET)))
@@ -482,8 +489,9 @@ def emma_robot_element(config: SimRobotGeometry | None = None) -> ET.Element:
     )
 
     for side, mount in (("left", cfg.rig.left_mount), ("right", cfg.rig.right_mount)):
+        inverted = bool(mount_transform(mount)[2, 2] < 0.0)  # base_link z points down
         parts = viperx_arm_parts(
-            f"{side}_", f"wrist_{side}", cfg.wrist_fovy_deg, cfg.wrist_tilt_deg, pos=mount.pos, quat=_quat(mount)
+            f"{side}_", f"wrist_{side}", cfg.wrist_fovy_deg, cfg.wrist_tilt_deg, mount.pos, _quat(mount), inverted
         )
         _add_arm(root, base, parts)
     return root

@@ -72,6 +72,18 @@ def test_static_expert_keeps_the_base_still() -> None:
     env.close()
 
 
+def test_static_expert_hands_over_with_the_right_arm_when_the_glass_is_left() -> None:
+    """The static layout's person stands within the right arm's reach only: a glass left of the centre line
+    (seed 1005: 0.13 m) is still picked and handed over with the right arm, the left arm stays at ready."""
+    env = EmmaEnv("handover_wine", static=True, render_cameras=False)
+    env.reset(seed=1005)
+    assert ScriptedExpert(env.task_def, env.sim, "static").to_base(env.sim.data.site("wine_glass_grasp").xpos)[1] > 0.1
+    info, _, _ = _episode(env, 1005, "static")
+    assert info["is_success"], info
+    np.testing.assert_allclose(env.sim.joints()[:6], READY_ARM, atol=0.02)
+    env.close()
+
+
 @pytest.mark.slow
 def test_mobile_expert_serves_the_table() -> None:
     env = EmmaEnv("table_service", render_cameras=False)

@@ -7,6 +7,7 @@ joint origins) are two independent routes to the same ``ee_gripper_link`` pose.
 
 from __future__ import annotations
 
+import math
 import os
 
 import mujoco
@@ -163,3 +164,18 @@ def test_render_ego_camera(robot: mujoco.MjModel) -> None:
             assert img.reshape(-1, 3).std(axis=0).max() > 5.0, f"{cam} image is uniform"
     finally:
         renderer.close()
+
+
+def test_wrist_cameras_look_down_at_the_fingers_of_the_inverted_arms(robot: mujoco.MjModel) -> None:
+    """At home (gripper level, arms hanging inverted) each wrist camera sits above its gripper, looks forward
+    and down by its 45 deg tilt and renders upright (image up = world up)."""
+    data = mujoco.MjData(robot)
+    mujoco.mj_forward(robot, data)
+    for side in ("left", "right"):
+        cam = data.cam(f"wrist_{side}")
+        axes = cam.xmat.reshape(3, 3)  # columns: image right, image up, backward
+        look, up = -axes[:, 2], axes[:, 1]
+        assert math.degrees(math.asin(-look[2])) == pytest.approx(45.0, abs=1e-6)
+        assert look[0] > 0.0 and up[2] > 0.0
+        assert axes[1, 0] < 0.0  # image right is the robot's right (-y)
+        assert cam.xpos[2] > data.site(f"{side}_ee").xpos[2] + 0.05
