@@ -56,6 +56,7 @@ class VariantResult:
     chosen: CheckpointScore
     checkpoint: Path  # the chosen checkpoint's pretrained_model folder
     test: list[dict]  # report.episode_outcomes on the test seeds
+    test_held: dict = field(default_factory=dict)  # report.held_commands of the test run
     test_video: Path | None = None  # one lerobot-eval video of the test run
     open_loop: dict = field(default_factory=dict)  # policies.emma.open_loop errors on the held-out demonstrations
 
@@ -274,6 +275,7 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
                 "test": {
                     "stages": tests[v.name],
                     "failures_per_stage": failure_counts(v.test, names),
+                    "held_on_non_finite_input": v.test_held,
                     "episodes": v.test,
                 },
             }
@@ -426,6 +428,14 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         ]
     else:
         lines.append("No test trial failed.")
+    for variant, v in variants.items():
+        held = v["test"].get("held_on_non_finite_input") or {}
+        if held.get("held_steps"):
+            lines += [
+                "",
+                f"{variant}: the arms held and the base stopped on {held['held_steps']} control steps "
+                f"of {held['episodes']} test trials (a non-finite policy input).",
+            ]
     heads = list(variants[ref]["final_losses"])
     lines += [
         "",

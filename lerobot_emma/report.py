@@ -4,8 +4,9 @@ Training losses come from ``lerobot-train``'s log lines (the policy's per-head l
 ``loss`` as ``<head>_loss``), evaluation results from ``lerobot-eval``'s ``eval_info.json``: the EMMA env
 rewards the fraction of subtask stages reached, so ``max_reward * n_stages`` is the stage an episode got to
 (paper Fig. 5). How each episode ended (success, the failure reason or a timeout) comes from the EMMA env's
-outcome log line in lerobot-eval's output (:data:`lerobot_emma.envs.env.OUTCOME_LOG`), the training time of each
-checkpoint from the timestamps of lerobot-train's log lines.
+outcome log line in lerobot-eval's output (:data:`lerobot_emma.envs.env.OUTCOME_LOG`), the commands the policy held on a
+non-finite input from its own line (:data:`lerobot_emma.policies.emma.modeling_emma.HELD_LOG`), the training time of
+each checkpoint from the timestamps of lerobot-train's log lines.
 """
 
 from __future__ import annotations
@@ -24,11 +25,13 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from lerobot_emma.envs.env import OUTCOME_LOG  # noqa: E402
+from lerobot_emma.policies.emma.modeling_emma import HELD_LOG  # noqa: E402
 from lerobot_emma.success_stats import clopper_pearson, two_proportion_z_test  # noqa: E402
 
 _TOKEN = re.compile(r"(?P<key>[A-Za-z_][\w/.]*):(?P<value>-?[\d.]+(?:e-?\d+)?)(?P<suffix>[KMBT]?)\b")
 _SUFFIX = {"": 1, "K": 1e3, "M": 1e6, "B": 1e9, "T": 1e12}
 _OUTCOME = re.compile(re.escape(OUTCOME_LOG).replace(re.escape("%s"), r"(\S+)"))
+_HELD = re.compile(re.escape(HELD_LOG).replace(re.escape("%d"), r"(\d+)"))
 _STAMP = r"(?P<time>\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)\s+\S+\s+"  # init_logging: "INFO <date> <file:line> msg"
 _TRAIN_START = re.compile(_STAMP + r"Start offline training")
 _CHECKPOINT = re.compile(_STAMP + r"Checkpoint policy after step (?P<step>\d+)")
@@ -169,6 +172,14 @@ def episode_outcomes(eval_info: Mapping, log_text: str, first_seed: int, stage_n
         stage = "done" if result == "success" else stage_names[k]
         rows.append({"seed": seed, "stages_reached": k, "result": result, "stage": stage})
     return rows
+
+
+def held_commands(log_text: str) -> dict[str, int]:
+    """Control steps on which the policy held its arms and stopped its base because an input was not finite,
+    summed over an evaluation's log, and the episodes that had any (lerobot-eval's ``eval_info.json`` has no
+    place for them: its per-episode keys are LeRobot's)."""
+    held = [int(m[1]) for m in _HELD.finditer(log_text)]
+    return {"held_steps": sum(held), "episodes": len(held)}
 
 
 def failure_counts(outcomes: Sequence[Mapping], stage_names: Sequence[str]) -> dict[str, dict[str, int]]:

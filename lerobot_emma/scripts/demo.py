@@ -60,6 +60,7 @@ from lerobot_emma.report import (
     checkpoint_train_seconds,
     comparison_rows,
     episode_outcomes,
+    held_commands,
     load_json,
     parse_train_log,
     plot_losses,
@@ -629,6 +630,7 @@ def learn_variant(pipe: Pipeline, name: str, dataset: Path, training_data: str, 
         chosen=chosen,
         checkpoint=checkpoint,
         test=pipe.outcomes(folder, test.start),
+        test_held=held_commands(folder.with_suffix(".log").read_text()),
         test_video=videos[0] if videos else None,
     )
 

@@ -20,7 +20,8 @@ from lerobot_emma.learn_protocol import (
     successful_episodes,
 )
 from lerobot_emma.learn_report import time_split
-from lerobot_emma.report import checkpoint_train_seconds, episode_outcomes, failure_counts
+from lerobot_emma.policies.emma.modeling_emma import HELD_LOG
+from lerobot_emma.report import checkpoint_train_seconds, episode_outcomes, failure_counts, held_commands
 
 STAGES = ("pick_glass", "reach_person", "handover")
 
@@ -81,6 +82,18 @@ def test_episode_outcomes_join_eval_info_and_the_env_log() -> None:
         episode_outcomes(_eval_info([0.0, 0.0, 0.0]), OUTCOME_LOG % (9000, "dropped", "pick_glass"), 5000, STAGES)
     with pytest.raises(ValueError, match="seed 5001: the log says 'timeout' but eval_info.json has 3 stages"):
         episode_outcomes(_eval_info([0.0, 1.0]), "", 5000, STAGES)
+
+
+def test_held_commands_add_up_the_policy_lines_of_an_evaluation_log() -> None:
+    log = "\n".join(
+        [
+            "WARNING 2026-01-01 10:00:00 emma.py:330 " + HELD_LOG % (12, 300),
+            "INFO 2026-01-01 10:00:09 env.py:150 " + OUTCOME_LOG % (5002, "success", "done"),
+            "progress\rWARNING 2026-01-01 10:00:20 emma.py:330 " + HELD_LOG % (3, 1200),
+        ]
+    )
+    assert held_commands(log) == {"held_steps": 15, "episodes": 2}
+    assert held_commands(OUTCOME_LOG % (5000, "dropped", "pick_glass")) == {"held_steps": 0, "episodes": 0}
 
 
 def test_checkpoint_training_times_add_up_over_a_resumed_run() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import gc
 import math
 from pathlib import Path
 
@@ -367,3 +368,9 @@ def test_a_non_finite_input_holds_the_arms_and_stops_the_base(tiny_dataset, capl
         caplog.clear()
         policy.reset()
     assert caplog.text == ""  # a healthy episode says nothing
+    policy._last_command = healthy
+    policy.select_action(pre(dict(obs)))  # a last episode with no reset after it (lerobot-eval's last)...
+    with caplog.at_level("WARNING"):
+        del policy
+        gc.collect()
+    assert "held and the base stopped on 1 of the last episode's 2 steps" in caplog.text  # ...said when it goes

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import math
+import weakref
 from collections import deque
 from pathlib import Path
 
@@ -299,6 +300,19 @@ class EmmaModel(nn.Module):
 
 
 # ------------------------------------------------------------------------------------------- policy
+class HeldSteps:
+    """Commands held because of a non-finite input since the episode began (summed over a batch's samples)."""
+
+    def __init__(self) -> None:
+        self.held = self.steps = 0
+
+    def say_and_clear(self) -> None:
+        """Log the count (:data:`HELD_LOG`) when any step held, and start counting again."""
+        if self.held:
+            logger.warning(HELD_LOG, self.held, self.steps)
+        self.held = self.steps = 0
+
+
 class EmmaPolicy(PreTrainedPolicy):
     """EMMA co-training policy; ``select_action`` emits the 16-D robot command (see module docstring)."""
 
@@ -313,6 +327,10 @@ class EmmaPolicy(PreTrainedPolicy):
         use_column_queries()
         self.config = config
         self.model = EmmaModel(config)
+        self._held = HeldSteps()
+        # Each reset says the previous episode's count; lerobot-eval never resets after its last episode, so that
+        # one is said when the policy is collected or the process exits.
+        weakref.finalize(self, self._held.say_and_clear)
         self.reset()
 
     def get_optim_params(self) -> list[dict]:
@@ -322,13 +340,11 @@ class EmmaPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         """Start an episode; says how many steps of the previous one held because of a non-finite input."""
-        if getattr(self, "_held_steps", 0):
-            logger.warning(HELD_LOG, self._held_steps, self._steps)
+        self._held.say_and_clear()
         self._action_queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
         self._last_command: Tensor | None = None  # (B, 16), the last command select_action emitted
         self._warned: set[str] = set()
         self._planned_holds = 0  # samples of the last planned chunk that hold (non-finite input)
-        self._held_steps = self._steps = 0  # since reset, summed over the batch's samples
 
     # ------------------------------------------------------------------ training
     def per_head_losses(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], dict[str, Tensor], Tensor]:
@@ -451,8 +467,8 @@ class EmmaPolicy(PreTrainedPolicy):
             chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         self._last_command = self._action_queue.popleft()
-        self._held_steps += self._planned_holds
-        self._steps += self._last_command.shape[0]
+        self._held.held += self._planned_holds
+        self._held.steps += self._last_command.shape[0]
         return self._last_command
 
 
