@@ -281,7 +281,9 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
             }
             for v in run.variants
         },
-        "comparison": comparison_rows(final, reference.name),
+        "comparison": comparison_rows(
+            final, reference.name, {v.name: [o["result"] == "success" for o in v.test] for v in run.variants}
+        ),
         "wall_time_s": {
             **time_split(run.timings, [v.name for v in run.variants] if run.concurrent_variants else ()),
             "concurrent_variants": run.concurrent_variants,
@@ -362,7 +364,10 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         "",
     ]
     lines += [
-        f"Two-proportion z-test, `{ref}` vs `{c['variant']}`: z = {c['z']:.2f}, p = {c['p_value']:.3g}."
+        f"Two-proportion z-test, `{ref}` vs `{c['variant']}`: z = {c['z']:.2f}, p = {c['p_value']:.3g} (its power to "
+        f"detect the paper's 82% vs 52% at these trials: {c['power_at_paper_rates']:.2f}); McNemar's exact test on "
+        f"the shared seeds: {c['mcnemar_only_reference']} seeds only `{ref}` solved, {c['mcnemar_only_variant']} only "
+        f"`{c['variant']}`, p = {c['mcnemar_p_value']:.3g}."
         for c in summary["comparison"]
     ]
     lines += ["", "## Protocol", "", "| seeds | first | count |", "|---|---|---|"]

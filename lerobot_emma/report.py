@@ -26,7 +26,12 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 
 from lerobot_emma.envs.env import OUTCOME_LOG  # noqa: E402
 from lerobot_emma.policies.emma.modeling_emma import HELD_LOG  # noqa: E402
-from lerobot_emma.success_stats import clopper_pearson, two_proportion_z_test  # noqa: E402
+from lerobot_emma.success_stats import (  # noqa: E402
+    clopper_pearson,
+    mcnemar_exact,
+    two_proportion_power,
+    two_proportion_z_test,
+)
 
 _TOKEN = re.compile(r"(?P<key>[A-Za-z_][\w/.]*):(?P<value>-?[\d.]+(?:e-?\d+)?)(?P<suffix>[KMBT]?)\b")
 _SUFFIX = {"": 1, "K": 1e3, "M": 1e6, "B": 1e9, "T": 1e12}
@@ -131,15 +136,30 @@ def video_frames(video: Path, out: Path, count: int = 4) -> Path:
     return out
 
 
-def comparison_rows(final_success: Mapping[str, tuple[int, int]], reference: str) -> list[dict]:
-    """Two-proportion z-tests of every variant's task success against ``reference`` (the paper's test)."""
+# The paper's handover_wine H1 result (Sec. V): EMMA 82% vs teleoperated mobile robot data 52%, 50 trials each.
+PAPER_HANDOVER_RATES = (0.82, 0.52)
+
+
+def comparison_rows(
+    final_success: Mapping[str, tuple[int, int]],
+    reference: str,
+    paired: Mapping[str, Sequence[bool]] | None = None,
+) -> list[dict]:
+    """Two-proportion z-tests of every variant's task success against ``reference`` (the paper's test), with the
+    z-test's power to detect the paper's gap (:data:`PAPER_HANDOVER_RATES`) at these trials; with ``paired`` (each
+    variant's success per seed, the same seeds for all), McNemar's exact test beside it."""
     k_ref, n_ref = final_success[reference]
     rows = []
     for variant, (k, n) in final_success.items():
         if variant == reference:
             continue
         test = two_proportion_z_test(k_ref, n_ref, k, n)
-        rows.append({"variant": variant, "successes": k, "trials": n, "z": test.z, "p_value": test.p_value})
+        row = {"variant": variant, "successes": k, "trials": n, "z": test.z, "p_value": test.p_value}
+        row["power_at_paper_rates"] = two_proportion_power(*PAPER_HANDOVER_RATES, n_ref, n)
+        if paired is not None:
+            mc = mcnemar_exact(paired[reference], paired[variant])
+            row.update(mcnemar_only_reference=mc.only_a, mcnemar_only_variant=mc.only_b, mcnemar_p_value=mc.p_value)
+        rows.append(row)
     return rows
 
 

@@ -519,11 +519,12 @@ def write_report(
         lines += [
             "Two-proportion z-tests of task success against `emma`:",
             "",
-            "| variant | success | z | p |",
-            "|---|---|---|---|",
+            "| variant | success | z | p | power to detect the paper's 82% vs 52% |",
+            "|---|---|---|---|---|",
         ]
         lines += [
-            f"| {r['variant']} | {r['successes']}/{r['trials']} | {r['z']:.2f} | {r['p_value']:.3g} |"
+            f"| {r['variant']} | {r['successes']}/{r['trials']} | {r['z']:.2f} | {r['p_value']:.3g} | "
+            f"{r['power_at_paper_rates']:.2f} |"
             for r in comparison_rows(final, "emma")
         ]
         lines.append("")

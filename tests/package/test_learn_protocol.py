@@ -21,7 +21,13 @@ from lerobot_emma.learn_protocol import (
 )
 from lerobot_emma.learn_report import time_split
 from lerobot_emma.policies.emma.modeling_emma import HELD_LOG
-from lerobot_emma.report import checkpoint_train_seconds, episode_outcomes, failure_counts, held_commands
+from lerobot_emma.report import (
+    checkpoint_train_seconds,
+    comparison_rows,
+    episode_outcomes,
+    failure_counts,
+    held_commands,
+)
 
 STAGES = ("pick_glass", "reach_person", "handover")
 
@@ -94,6 +100,16 @@ def test_held_commands_add_up_the_policy_lines_of_an_evaluation_log() -> None:
     )
     assert held_commands(log) == {"held_steps": 15, "episodes": 2}
     assert held_commands(OUTCOME_LOG % (5000, "dropped", "pick_glass")) == {"held_steps": 0, "episodes": 0}
+
+
+def test_comparison_pairs_the_variants_by_seed() -> None:
+    # emma solves seeds 0, 1, 2; control seed 2 only: discordant 2 vs 0, exact p = 2 * (1/2)^2.
+    paired = {"emma": [True, True, True, False], "control": [False, False, True, False]}
+    (row,) = comparison_rows({"emma": (3, 4), "control": (1, 4)}, "emma", paired)
+    assert (row["variant"], row["mcnemar_only_reference"], row["mcnemar_only_variant"]) == ("control", 2, 0)
+    assert row["mcnemar_p_value"] == pytest.approx(0.5)
+    assert 0.0 < row["power_at_paper_rates"] < 0.2  # 4 trials each cannot resolve 82% vs 52%
+    assert "mcnemar_p_value" not in comparison_rows({"emma": (3, 4), "control": (1, 4)}, "emma")[0]
 
 
 def test_checkpoint_training_times_add_up_over_a_resumed_run() -> None:
