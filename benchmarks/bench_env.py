@@ -25,6 +25,7 @@ from lerobot_emma.envs.env import EmmaEnv  # noqa: E402
 from lerobot_emma.envs.sim import READY_JOINTS  # noqa: E402
 
 NAME = "env"
+TASKS = ("handover_wine", "table_service", "push_chair")
 TARGET = 50.0
 COLUMNS = ("case", "task", "image", "steps", "steps/s", "ms/step", "ratio vs baseline")
 
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> dict:
         ("3 cameras, shadows/MSAA off", True, False),
         ("physics only", False, False),
     )
-    for task in ("handover_wine", "table_service"):
+    for task in TASKS:
         for label, render, fancy in cases:
             env = EmmaEnv(task, render_cameras=render)
             if fancy:
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> dict:
                 }
             )
     notes = []
-    for task in ("handover_wine", "table_service"):
+    for task in TASKS:
         rate = results[(task, cases[1][0])]
         verdict = "PASS" if rate >= TARGET else "MISS"
         notes.append(f"{verdict}: {task} {rate:.1f} env steps/s with 3 cameras at 224x224 (target >= {TARGET:.0f})")

@@ -6,8 +6,8 @@ and the table reports full-task success and the cumulative success per subtask s
 process on the same seeds: the robot holding its ready pose (zero command change), which must score 0 %:
 it shows that success is detected from the scene, not granted.
 
-Target from the issue: the mobile expert succeeds on >= 90 % of 50 seeds of ``handover_wine`` and of
-``table_service``. PASS/MISS is printed; the benchmark never fails on it.
+Target from the issues: the expert succeeds on >= 90 % of 50 seeds of every task and mode. PASS/MISS is
+printed; the benchmark never fails on it.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ from lerobot_emma.envs.sim import READY_JOINTS  # noqa: E402
 
 NAME = "expert"
 TARGET = 0.9
-TASKS = ("handover_wine", "table_service")
+TASKS = ("handover_wine", "table_service", "push_chair")
+MOBILE_ONLY = ("push_chair",)  # no arm-only segment: no static demonstrations
 MODES = ("mobile", "static")
 COLUMNS = (
     "task",
@@ -97,6 +98,8 @@ def run(args: argparse.Namespace) -> dict:
     policies = (("hold still (baseline)", getattr(args, "baseline_seeds", 5)), ("expert", args.expert_seeds))
     for task in getattr(args, "expert_tasks", TASKS):
         for mode in getattr(args, "expert_modes", MODES):
+            if mode == "static" and task in MOBILE_ONLY:
+                continue
             for policy, n in policies:
                 res = run_episodes(task, range(n), "expert" if policy == "expert" else "hold", quiet, mode)
                 rows.append(

@@ -60,7 +60,7 @@ def _default_features_map() -> dict[str, str]:
 @EnvConfig.register_subclass("emma")
 @dataclass
 class EmmaEnvConfig(EnvConfig):
-    """The EMMA MuJoCo tasks; ``task`` is one of ``handover_wine``, ``handover_wine_scene_gen``, ``table_service``."""
+    """The EMMA MuJoCo tasks; ``task`` is one of :data:`lerobot_emma.envs.tasks.TASKS` (``handover_wine``, ...)."""
 
     task: str | None = "handover_wine"
     fps: int = schema.FPS

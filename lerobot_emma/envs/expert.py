@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from lerobot_emma.envs import scene
 from lerobot_emma.envs.ik import ArmIK, rot_y, rot_z
 from lerobot_emma.envs.sim import READY_ARM, EmmaSimulation
-from lerobot_emma.envs.tasks import HANDOVER_RADIUS, HandoverWine, TableService, Task
+from lerobot_emma.envs.tasks import HANDOVER_RADIUS, TUCK_GAP, HandoverWine, PushChair, TableService, Task
 
 __all__ = ["EXPERT_MODES", "ScriptedExpert"]
 
@@ -37,6 +37,8 @@ GRASP_DEPTH = 0.015  # m the gripper reaches past a grasp point: the object sits
 EE_SPEED = 0.3  # m/s of Cartesian arm moves
 JOINT_SPEED = 0.6  # rad/s: the largest joint change of a move sets its duration too (servos lag faster moves)
 V_MAX, OMEGA_MAX, ACCEL, ALPHA = 0.9, 0.7, 1.2, 1.2  # expert's navigation limits (m/s, rad/s, m/s^2, rad/s^2)
+CHAIR_GRASP_DEPTH = 0.003  # m the gripper reaches past a push post: the gripper housing stops a deeper post
+CHAIR_HOLD_X = 0.62  # base-frame x of the chair's push posts while the robot holds them
 HANDOVER_WAYPOINT = (0.0, -1.0)  # clear of the table, on the way to the person area
 _IK: list[ArmIK] = []
 
@@ -71,6 +73,8 @@ class ScriptedExpert:
             self._script = self._handover()
         elif isinstance(self.task, TableService):
             self._script = self._table_service()
+        elif isinstance(self.task, PushChair):
+            self._script = self._push_chair()
         else:  # pragma: no cover - every registered task has a script
             raise ValueError(f"no expert script for task {self.task.name!r}")
 
@@ -167,7 +171,7 @@ class ScriptedExpert:
             yield self._cmd(0.0, w)
         yield self._cmd()
 
-    def drive_to(self, goal_xy: tuple[float, float], tol: float = 0.02) -> Iterator[np.ndarray]:
+    def drive_to(self, goal_xy: tuple[float, float], tol: float = 0.02, v_max: float = V_MAX) -> Iterator[np.ndarray]:
         """Turn toward a point, then drive to it with heading correction and a speed ramp."""
         x, y, _ = self.sim.base_pose()
         if np.hypot(goal_xy[0] - x, goal_xy[1] - y) < tol:
@@ -181,7 +185,7 @@ class ScriptedExpert:
             if along < tol:
                 break
             err = _wrap(math.atan2(dy, dx) - th) if np.hypot(dx, dy) > 0.1 else 0.0
-            v_target = min(V_MAX, math.sqrt(2 * 0.8 * ACCEL * along), 3.0 * along + 0.05)
+            v_target = min(v_max, math.sqrt(2 * 0.8 * ACCEL * along), 3.0 * along + 0.05)
             v += float(np.clip(v_target - v, -ACCEL / self.sim.fps, ACCEL / self.sim.fps))
             yield self._cmd(v, float(np.clip(2.0 * err, -0.6, 0.6)))
         yield self._cmd()
@@ -262,6 +266,43 @@ class ScriptedExpert:
         c, s = math.cos(heading), math.sin(heading)
         base = hand_xy - np.array([c * present_xy[0] - s * present_xy[1], s * present_xy[0] + c * present_xy[1]])
         return (float(base[0]), float(base[1])), float(math.atan2(s, c))
+
+    # ---------------------------------------------------------------- push_chair
+    def _push_chair(self) -> Iterator[np.ndarray]:
+        task: PushChair = self.task  # type: ignore[assignment]
+        px = scene.CHAIR_POSTS[0]
+
+        def behind_chair(chair: tuple[float, float, float], back: float) -> tuple[float, float]:
+            x, y, yaw = chair  # base centre ``back`` metres behind the posts along the chair's heading
+            return x + (px - back) * math.cos(yaw), y + (px - back) * math.sin(yaw)
+
+        chair = task.chair_pose()
+        yield from self.drive_to(behind_chair(chair, CHAIR_HOLD_X + 0.35))
+        yield from self.turn_to(chair[2])
+        yield from self.drive_straight(0.35 - 0.01, v_max=0.3)
+        yield from self.turn_to(task.chair_pose()[2], tol=0.01)
+        posts = {
+            side: self.to_base(self.sim.data.site(f"office_chair_grasp_{side}").xpos) for side in ("left", "right")
+        }
+        yield from self.grip_both(1.0, 3)
+        yield from self.arms_to({side: (p - [0.1, 0, 0], SIDE_GRASP) for side, p in posts.items()})
+        # The chair rolls at a touch: the posts go deep between the pads and the servos settle before they close.
+        yield from self.arms_to({side: (p + [CHAIR_GRASP_DEPTH, 0, 0], SIDE_GRASP) for side, p in posts.items()}, 0.1)
+        yield from self.hold(10)
+        yield from self.grip_both(0.0, 12)
+        yield from self.hold(6)
+        # Push: the base carries the held chair onto the table's centre line, then straight in, square to the edge.
+        goal_x = task.edge_x - scene.CHAIR_BACK_FRONT - TUCK_GAP / 2 + px - CHAIR_HOLD_X
+        yield from self.drive_to((goal_x - 0.8, task.table_y), v_max=0.4)
+        yield from self.turn_to(0.0, tol=0.01)
+        x, _, _ = self.sim.base_pose()
+        yield from self.drive_straight(goal_x - x, v_max=0.3)
+        yield from self.hold(5)
+        yield from self.grip_both(1.0, 12)
+        yield from self.arms_to({side: (self.ee_pose(side)[:3, 3] - [0.12, 0, 0], SIDE_GRASP) for side in posts})
+        yield from self.drive_straight(-0.4)
+        for side in posts:
+            yield from self.arm_joints_to(side, READY_ARM, 20)
 
     # ---------------------------------------------------------------- table_service
     def _table_service(self) -> Iterator[np.ndarray]:
@@ -368,7 +409,7 @@ class ScriptedExpert:
                 self.q[self._grip_index(s_)] = g + (opening - g) * k / steps
             yield self._cmd()
 
-    def drive_straight(self, distance: float) -> Iterator[np.ndarray]:
+    def drive_straight(self, distance: float, v_max: float = 0.5) -> Iterator[np.ndarray]:
         """Drive forward (or backward, negative) along the current heading, holding it."""
         x0, y0, th0 = self.sim.base_pose()
         sign = 1.0 if distance >= 0 else -1.0
@@ -378,7 +419,7 @@ class ScriptedExpert:
             remaining = abs(distance) - sign * (math.cos(th0) * (x - x0) + math.sin(th0) * (y - y0))
             if remaining < 0.01:
                 break
-            v_target = min(0.5, math.sqrt(2 * 0.8 * ACCEL * remaining), 3.0 * remaining + 0.04)
+            v_target = min(v_max, math.sqrt(2 * 0.8 * ACCEL * remaining), 3.0 * remaining + 0.04)
             v += float(np.clip(v_target - v, -ACCEL / self.sim.fps, ACCEL / self.sim.fps))
             yield self._cmd(sign * v, float(np.clip(2.0 * _wrap(th0 - th), -0.5, 0.5)))
         yield self._cmd()

@@ -13,6 +13,10 @@ Names (the contract with ``tasks.py``, the expert, the simulated person in ``ler
     wine glass  free body ``wine_glass`` (joint ``wine_glass_joint``): geoms ``wine_glass_base``,
                 ``wine_glass_stem`` (the robot grasps here), ``wine_glass_bowl``; sites
                 ``wine_glass_grasp`` (middle of the stem) and ``wine_glass_bowl`` (bowl centre).
+    office chair  free body ``office_chair`` (joint ``office_chair_joint``; seat, backrest, two vertical push
+                posts ``office_chair_post_<side>`` behind the backrest, with grasp sites
+                ``office_chair_grasp_<side>``) on five ball casters (child bodies ``office_chair_caster<i>``
+                with ball joints: it rolls and turns on the floor by friction), push_chair.
     table_service  free bodies ``utensils`` (a wrapped bundle, long axis = body x; site ``utensils_grasp``
                 at its near end), ``croissant`` (long axis = body x; ``croissant_grasp``), ``plate``
                 (sites ``plate_centre``, ``plate_rim_left``, ``plate_rim_right`` on top of the rim wall,
@@ -64,6 +68,13 @@ PERSON_HAND_OFFSET = np.array([0.38, -0.22, 1.02])  # right palm in the person f
 PERSON_GRASP_AHEAD = 0.06  # the grasp site sits this far ahead of the palm
 PLATE_RADIUS = 0.1
 PLATE_RIM_HEIGHT = 0.04
+# Office chair (push_chair), in the chair frame (x toward its front, z up from the floor).
+CHAIR_SEAT = (0.23, 0.23, 0.03, 0.48)  # seat half sizes (x, y, z) and centre height
+CHAIR_BACK_FRONT = -0.17  # x of the backrest's front face
+CHAIR_POSTS = (-0.28, 0.16, 0.55, 0.97)  # push posts behind the backrest: x, |y|, bottom and top height
+CHAIR_POST_RADIUS = 0.012
+CHAIR_GRASP_HEIGHT = 0.92  # where the robot grasps the posts: its elbows then clear a table top
+CHAIR_CASTER_RADIUS = 0.03
 
 _WORLD = {"contype": "1", "conaffinity": "1"}
 _VISUAL = {"contype": "0", "conaffinity": "0"}
@@ -253,6 +264,69 @@ def _add_plate(world: ET.Element, x: float, y: float) -> None:
         )
 
 
+def _add_office_chair(world: ET.Element, x: float, y: float, yaw: float) -> None:
+    body = _free_body(world, "office_chair", x, y, 0.0, yaw)
+    frame, fabric = {**_WORLD, "rgba": "0.2 0.2 0.22 1"}, {**_WORLD, "rgba": "0.25 0.3 0.45 1"}
+    hx, hy, hz, seat_z = CHAIR_SEAT
+    _sub(
+        body, "geom", fabric, name="office_chair_seat", type="box", size=_f(hx, hy, hz), pos=_f(0, 0, seat_z), mass="4"
+    )
+    back_z = (seat_z + hz + CHAIR_POSTS[3]) / 2
+    back_half_z = (CHAIR_POSTS[3] - seat_z - hz) / 2 - 0.04
+    _sub(
+        body,
+        "geom",
+        fabric,
+        name="office_chair_back",
+        type="box",
+        size=_f(0.03, 0.2, back_half_z),
+        pos=_f(CHAIR_BACK_FRONT - 0.03, 0, back_z + 0.04),
+        mass="2",
+    )
+    px, py, z0, z1 = CHAIR_POSTS
+    for side, sy in (("left", 1.0), ("right", -1.0)):
+        _sub(
+            body,
+            "geom",
+            {**frame, "condim": "4", "friction": "1.2 0.05 0.001"},
+            name=f"office_chair_post_{side}",
+            type="cylinder",
+            fromto=_f(px, sy * py, z0, px, sy * py, z1),
+            size=_f(CHAIR_POST_RADIUS),
+            mass="0.3",
+        )
+        _sub(body, "site", name=f"office_chair_grasp_{side}", pos=_f(px, sy * py, CHAIR_GRASP_HEIGHT), size="0.005")
+    _sub(body, "geom", frame, name="office_chair_rail", type="box", size=_f(0.02, py, 0.015), pos=_f(px + 0.01, 0, z0))
+    _sub(body, "geom", frame, name="office_chair_column", type="cylinder", size="0.025 0.18", pos="0 0 0.27", mass="2")
+    r = 0.28  # star base: five legs to the casters
+    for i in range(5):
+        a = 2 * math.pi * i / 5
+        _sub(
+            body,
+            "geom",
+            frame,
+            name=f"office_chair_leg{i}",
+            type="box",
+            size=_f(r / 2, 0.02, 0.012),
+            pos=_f(r / 2 * math.cos(a), r / 2 * math.sin(a), 2 * CHAIR_CASTER_RADIUS + 0.01),
+            euler=_f(0, 0, a),
+            mass="0.4",
+        )
+        caster = _sub(
+            body, "body", name=f"office_chair_caster{i}", pos=_f(r * math.cos(a), r * math.sin(a), CHAIR_CASTER_RADIUS)
+        )
+        _sub(caster, "joint", name=f"office_chair_caster{i}_ball", type="ball", damping="0.005")
+        _sub(
+            caster,
+            "geom",
+            {**frame, "condim": "3", "friction": "1.0 0.005 0.0001"},
+            name=f"office_chair_caster{i}_geom",
+            type="sphere",
+            size=_f(CHAIR_CASTER_RADIUS),
+            mass="0.1",
+        )
+
+
 def person_hand_pose(person: tuple[float, float, float], side: str = "right") -> tuple[np.ndarray, np.ndarray]:
     """World (position, quaternion wxyz) of a person's hand mocap body for the person's (x, y, yaw)."""
     x, y, yaw = person
@@ -339,6 +413,7 @@ def build_scene_xml(layout: SceneLayout, geometry: mjcf.SimRobotGeometry | None 
         "utensils": lambda x, y, yaw: _add_utensils(world, x, y, yaw),
         "croissant": lambda x, y, yaw: _add_croissant(world, x, y, yaw),
         "plate": lambda x, y, yaw: _add_plate(world, x, y),
+        "office_chair": lambda x, y, yaw: _add_office_chair(world, x, y, yaw),
     }
     for name, (x, y, yaw) in layout.objects.items():
         if name not in adders:

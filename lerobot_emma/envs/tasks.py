@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from lerobot_emma.envs import scene
-from lerobot_emma.envs.sim import EmmaSimulation
+from lerobot_emma.envs.sim import EmmaSimulation, _subtree_bodies
 
 __all__ = [
     "HANDOVER_RADIUS",
@@ -93,9 +93,8 @@ class Task:
         self._obj_geoms = {name: _body_geoms(m, name) for name in self.objects}
         self._obj_body = {name: m.body(name).id for name in self.objects}
         self._start = {name: sim.data.xpos[self._obj_body[name]].copy() for name in self.objects}
-        self._static_geoms = {
-            g for g in range(m.ngeom) if not sim.robot_geoms[g] and m.geom_bodyid[g] not in self._obj_body.values()
-        }
+        object_geoms = set().union(*self._obj_geoms.values())
+        self._static_geoms = {g for g in range(m.ngeom) if not sim.robot_geoms[g] and g not in object_geoms}
         self._carried: dict[str, int] = {}  # object -> steps since it was last held
         self.status = TaskStatus(self.stages)
         return self.status
@@ -156,8 +155,9 @@ class Task:
 
 
 def _body_geoms(model: mujoco.MjModel, body: str) -> set[int]:
-    bid = model.body(body).id
-    return {g for g in range(model.ngeom) if model.geom_bodyid[g] == bid}
+    """Geoms of a body and of the bodies attached below it (the office chair's casters)."""
+    bodies = set(_subtree_bodies(model, model.body(body).id))
+    return {g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies}
 
 
 # ------------------------------------------------------------------------------------------ handover
@@ -362,7 +362,85 @@ class TableService(Task):
         return any(self.sim.pad_contact("left", geoms)) and any(self.sim.pad_contact("right", geoms))
 
 
-TASKS: dict[str, type[Task]] = {"handover_wine": HandoverWine, "table_service": TableService}
+# ------------------------------------------------------------------------------------------ push chair
+TUCK_GAP = 0.06  # backrest front face to the table edge (m) when the chair counts as pushed in
+TUCK_YAW_TOL = math.radians(10)  # chair heading vs the table edge's normal
+TUCK_LATERAL_TOL = 0.15  # chair centre to the table's centre line, along the edge (m)
+
+
+class PushChair(Task):
+    """Grasp the office chair's backrest with both arms and push it in at the table, square to its edge.
+
+    The table's near edge faces the chair (-x side of the table). ``reach_table``: the seat's front is under the
+    table; ``push_in``: the backrest is within :data:`TUCK_GAP` of the edge. A seat under the table crooked (heading
+    off the edge's normal by more than :data:`TUCK_YAW_TOL`, or :data:`TUCK_LATERAL_TOL` off the table's centre
+    line) fails as ``misaligned``; a chair tilted over fails as ``tipped``. There is no arm-only segment: the robot
+    data of this task is mobile teleoperation.
+    """
+
+    name = "push_chair"
+    description = "Push the office chair in at the table, square to its edge."
+    stages = ("grasp_chair", "reach_table", "push_in")
+    objects = ("office_chair",)
+    layout_tables = ("table",)
+
+    def __init__(self, static: bool = False):
+        if static:
+            raise ValueError(
+                "push_chair has no arm-only segment: its robot data is mobile teleoperation (static=False)"
+            )
+        super().__init__(static)
+
+    def sample_layout(self, rng: np.random.Generator) -> scene.SceneLayout:
+        chair = (1.6 + rng.uniform(-0.1, 0.1), rng.uniform(-0.3, 0.3), rng.uniform(-0.4, 0.4))
+        return scene.SceneLayout(
+            tables={"table": (3.6 + rng.uniform(-0.2, 0.2), rng.uniform(-0.6, 0.6))},
+            objects={"office_chair": chair},
+            robot=(0.0, 0.0, 0.0),
+        )
+
+    def reset(self, sim: EmmaSimulation) -> TaskStatus:
+        st = super().reset(sim)
+        m = sim.model
+        self._posts = {side: {m.geom(f"office_chair_post_{side}").id} for side in ("left", "right")}
+        table = sim.data.body("table").xpos
+        self.edge_x, self.table_y = float(table[0] - scene.TABLE_HALF[0]), float(table[1])
+        return st
+
+    def chair_pose(self) -> tuple[float, float, float]:
+        """World (x, y, yaw) of the chair."""
+        d = self.sim.data
+        bid = self._obj_body["office_chair"]
+        xmat = d.xmat[bid].reshape(3, 3)
+        return float(d.xpos[bid][0]), float(d.xpos[bid][1]), math.atan2(xmat[1, 0], xmat[0, 0])
+
+    def gripped_by_both(self) -> bool:
+        """Both arms hold a push post, each between both of its finger pads."""
+        return all(all(self.sim.pad_contact(side, self._posts[side])) for side in ("left", "right"))
+
+    def _check(self, st: TaskStatus) -> None:
+        bid = self._obj_body["office_chair"]
+        if self.sim.data.xmat[bid].reshape(3, 3)[2, 2] < TIP_COS:
+            st.failure = "tipped"
+            return
+        x, y, yaw = self.chair_pose()
+        c, s = math.cos(yaw), math.sin(yaw)
+        seat_front = x + c * scene.CHAIR_SEAT[0]
+        back_gap = self.edge_x - (x + c * scene.CHAIR_BACK_FRONT - abs(s) * 0.2)  # nearest backrest corner
+        st.info["chair_back_gap"] = back_gap
+        if st.reached == 0 and self.gripped_by_both():
+            st.reached = 1
+        if seat_front > self.edge_x:  # under the table: it must go in square to the edge
+            if abs(yaw) > TUCK_YAW_TOL or abs(y - self.table_y) > TUCK_LATERAL_TOL:
+                st.failure = "misaligned"
+                return
+            if st.reached == 1:
+                st.reached = 2
+        if st.reached == 2 and back_gap < TUCK_GAP:
+            st.reached = 3
+
+
+TASKS: dict[str, type[Task]] = {"handover_wine": HandoverWine, "table_service": TableService, "push_chair": PushChair}
 
 
 class HandoverWineSceneGen(HandoverWine):

@@ -5,6 +5,8 @@ The 50-seed success rates are measured by ``benchmarks/bench_expert.py``; CI run
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
@@ -20,15 +22,15 @@ from lerobot_emma.envs.sim import READY_ARM, _subtree_bodies
 def _episode(env: EmmaEnv, seed: int, mode: str) -> tuple[dict, np.ndarray, np.ndarray]:
     env.reset(seed=seed)
     expert = ScriptedExpert(env.task_def, env.sim, mode)
-    bases, glass_z = [], []
+    bases, object_z = [], []  # the base pose and the height of the task's first object, every step
     info: dict = {}
     for _ in range(int(env.task_def.episode_seconds * env.fps)):
         _, _, terminated, _, info = env.step(expert.act())
         bases.append(env.sim.base_pose())
-        glass_z.append(env.sim.data.body("wine_glass").xpos[2])
+        object_z.append(env.sim.data.body(env.task_def.objects[0]).xpos[2])
         if terminated or expert.done:
             break
-    return info, np.array(bases), np.array(glass_z)
+    return info, np.array(bases), np.array(object_z)
 
 
 def test_robot_grasps_by_friction_only() -> None:
@@ -55,6 +57,20 @@ def test_mobile_expert_hands_over_the_glass(seed: int) -> None:
     assert np.linalg.norm(bases[-1, :2] - bases[0, :2]) > 1.0  # it navigated
     assert glass_z.max() > 0.85  # carried by friction, never teleported
     assert env.sim.data.eq_active[env.sim.model.equality("person_takes_glass").id]  # the person holds it now
+    env.close()
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_mobile_expert_pushes_the_chair_in(seed: int) -> None:
+    env = EmmaEnv("push_chair", render_cameras=False)
+    env.reset(seed=seed)
+    start = env.task_def.chair_pose()
+    info, bases, chair_z = _episode(env, seed, "mobile")
+    assert info["is_success"], info
+    assert np.ptp(chair_z) < 0.01  # rolled, never lifted
+    x, _, yaw = env.task_def.chair_pose()
+    assert x - start[0] > 1.0 and abs(yaw) < math.radians(10)  # rolled on its casters, square to the table
+    assert np.linalg.norm(bases[-1, :2] - bases[0, :2]) > 1.5
     env.close()
 
 

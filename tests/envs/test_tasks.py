@@ -6,6 +6,8 @@ table), except where the test itself plays the world (the person stepping too cl
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -102,3 +104,54 @@ def test_table_service_glass_disturbed_and_dropped_utensils(hold_command: np.nda
 def test_unknown_task_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="unknown EMMA task 'grocery'"):
         make_task("grocery")
+
+
+def _chair_expert_at(env: EmmaEnv, seed: int, reached: int) -> ScriptedExpert:
+    env.reset(seed=seed)
+    expert = ScriptedExpert(env.task_def, env.sim)
+    _run_expert_until(env, expert, reached)
+    return expert
+
+
+def test_push_chair_stages_fail_when_violated(hold_command: np.ndarray) -> None:
+    env = EmmaEnv("push_chair", render_cameras=False)
+    try:
+        for _ in range(2):  # holding still reaches no stage; the chair is not grasped
+            env.reset(seed=0)
+            for _ in range(60):
+                _, reward, terminated, _, info = env.step(hold_command)
+            assert not terminated and info["stages_reached"] == 0 and reward == 0.0
+
+        # Pushed in 14 deg off the edge's normal (the expert squares it first).
+        expert = _chair_expert_at(env, 0, 1)
+        expert.q[[6, 13]] = 0.0
+        task = env.task_def
+        push = itertools.chain(
+            expert.hold(20),  # the grippers closed on the posts
+            expert.drive_to((task.edge_x - 1.7, task.table_y), v_max=0.4),
+            expert.turn_to(0.25),
+            expert.drive_straight(2.0, v_max=0.3),
+        )
+        for command in push:
+            _, _, terminated, _, info = env.step(command)
+            if terminated:
+                break
+        assert info["failure"] == "misaligned" and info["stage"] == "reach_table", (info, task.status.info)
+
+        # The chair knocked over (the test plays the world: a sideways twist of the chair for one control step).
+        env.reset(seed=1)
+        chair = env.sim.model.body("office_chair").id
+        env.sim.data.xfrc_applied[chair, 3:] = (400.0, 0.0, 0.0)
+        for _ in range(60):
+            _, _, terminated, _, info = env.step(hold_command)
+            env.sim.data.xfrc_applied[chair, 3:] = 0.0
+            if terminated:
+                break
+        assert info["failure"] == "tipped" and info["stage"] == "grasp_chair", info
+    finally:
+        env.close()
+
+
+def test_push_chair_has_no_static_segment() -> None:
+    with pytest.raises(ValueError, match="push_chair has no arm-only segment"):
+        make_task("push_chair", static=True)

@@ -24,7 +24,7 @@ class EmmaSimConfig(RobotConfig):
     :meth:`~lerobot_emma.robots.emma_sim.EmmaSim.new_episode`.
     """
 
-    task: str = "handover_wine"  # handover_wine | handover_wine_scene_gen | table_service
+    task: str = "handover_wine"  # handover_wine | handover_wine_scene_gen | table_service | push_chair
     static: bool = False  # the arm-only layout (person within reach)
     seed: int = 0  # episode k uses seed + k
     image_size: int = schema.IMAGE_SHAPE[0]
