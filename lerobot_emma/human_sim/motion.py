@@ -184,7 +184,8 @@ class MotionScript(ABC):
 
     @abstractmethod
     def objects_at(self, person: MotionState) -> dict[str, np.ndarray]:
-        """(N, 3) positions of the free bodies this task moves, by body name, at the person's times."""
+        """(N, 3) positions, or (N, 7) poses (position + quaternion wxyz), of the free bodies this task moves, by body
+        name, at the person's times (a position alone keeps the body upright and unrotated)."""
 
     def truth(self, state: MotionState) -> TaskTruth:
         """The task's additions to ``ground_truth.json`` (none by default)."""

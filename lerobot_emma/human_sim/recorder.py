@@ -209,7 +209,7 @@ def _write_ground_truth(
             "tables": {k: list(v) for k, v in layout.tables.items()},
             "mats": {k: list(v) for k, v in layout.mats.items()},
             "objects": {k: list(v) for k, v in layout.objects.items()},
-            "person": list(layout.person),
+            "person": None if layout.person is None else list(layout.person),
             **{k: _rounded(v) for k, v in extra.scene.items()},
         },
         "frames": {

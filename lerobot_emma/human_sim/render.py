@@ -61,8 +61,9 @@ def render_video(
                     data.mocap_pos[mocap] = frames.palm[i, side]
                     data.mocap_quat[mocap] = hand_q
                 for name, adr in objects.items():
-                    data.qpos[adr : adr + 3] = frames.objects[name][i]
-                    data.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
+                    pose = frames.objects[name][i]  # position, or position + quaternion (wxyz)
+                    data.qpos[adr : adr + 3] = pose[:3]
+                    data.qpos[adr + 3 : adr + 7] = pose[3:] if len(pose) == 7 else (1.0, 0.0, 0.0, 0.0)
                 mujoco.mj_kinematics(model, data)
                 mujoco.mj_camlight(model, data)
                 renderer.update_scene(data, camera="human_ego")

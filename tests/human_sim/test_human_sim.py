@@ -290,7 +290,7 @@ def test_cli_writes_seeded_episodes(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     assert people[0] != people[1]
     # same seed, same recording (byte for byte), here from a config object instead of a command line
     again = tmp_path / "again"
-    record_human.main(record_human.RecordHumanConfig(out=again, seed=5, sim=human_sim.HumanDemoConfig(render=False)))
+    record_human.main(record_human.RecordHumanConfig(out=again, seed=5, sim=human_sim.HumanDemoConfig(image_size=64)))
     csv = Path("mps/slam/closed_loop_trajectory.csv")
     assert (again / "episode_000000" / csv).read_bytes() == (out / "episode_000000" / csv).read_bytes()
     # an existing episode is not overwritten without --overwrite=true
@@ -334,7 +334,7 @@ def test_api_errors_are_clear(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -
         human_sim.HumanDemoConfig(walk_speed=5.0)
     (tmp_path / "taken").mkdir()
     with pytest.raises(FileExistsError, match="already exists"):
-        human_sim.record_episode(tmp_path / "taken", config=human_sim.HumanDemoConfig(render=False))
+        human_sim.record_episode(tmp_path / "taken", config=human_sim.HumanDemoConfig(image_size=64))
 
     # a failure while writing leaves no half-written recording behind
     def boom(*args, **kwargs):
@@ -342,7 +342,7 @@ def test_api_errors_are_clear(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -
 
     monkeypatch.setattr(writers, "write_calibration_json", boom)
     with pytest.raises(OSError, match="disk full"):
-        human_sim.record_episode(tmp_path / "b", config=human_sim.HumanDemoConfig(render=False))
+        human_sim.record_episode(tmp_path / "b", config=human_sim.HumanDemoConfig(image_size=64))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
 
 
@@ -358,3 +358,33 @@ def test_motion_scripts_are_registered_per_task() -> None:
         register_motion("handover_wine")(type("AnotherHandover", (MotionScript,), {}))
     with pytest.raises(ValueError, match="unknown simulated-person task 'fly'"):
         motion_script("fly")
+
+
+def test_push_chair_hands_hold_the_posts_and_the_chair_ends_pushed_in(tmp_path: Path) -> None:
+    """The MPS hand tracking puts the palms at the chair's posts while it moves with them, and the chair ends
+    where the task's ``push_in`` stage counts it as pushed in, square to the edge."""
+    from lerobot_emma.envs.tasks import TUCK_GAP, TUCK_YAW_TOL
+
+    info = human_sim.record_episode(tmp_path / "chair", "push_chair", 2, human_sim.HumanDemoConfig(image_size=64))
+    rec = AriaRecording.from_folder(info.path)
+    truth = json.loads((info.path / human_sim.GROUND_TRUTH).read_text())
+    assert [s["name"] for s in truth["segments"]] == ["walk_to_chair", "grasp_chair", "push_in", "release"]
+    ts = np.asarray(truth["frames"]["tracking_timestamp_us"])
+    palms = palms_in_world(
+        read_wrist_and_palm_poses(rec.wrist_and_palm_poses), read_closed_loop_trajectory(rec.closed_loop_trajectory), ts
+    )
+    chair = np.asarray(truth["frames"]["chair_pose"])
+    push = next(s for s in truth["segments"] if s["name"] == "push_in")
+    pushing = (ts >= push["start_us"]) & (ts < push["end_us"]) & np.isfinite(palms).all(axis=(1, 2))
+    assert pushing.sum() >= 30 and np.ptp(chair[pushing, 0]) > 1.0  # it moved with the hands
+    px, py, _, _ = task_scene.CHAIR_POSTS
+    for side, sy in ((0, 1.0), (1, -1.0)):  # hands (left, right) and posts (+y, -y)
+        c, s = np.cos(chair[pushing, 2]), np.sin(chair[pushing, 2])
+        post = chair[pushing, :2] + np.column_stack([c * px - s * sy * py, s * px + c * sy * py])
+        gap = np.linalg.norm(palms[pushing, side, :2] - post, axis=1)
+        np.testing.assert_allclose(gap, PALM_TO_STEM, atol=0.01)
+        np.testing.assert_allclose(palms[pushing, side, 2], task_scene.CHAIR_GRASP_HEIGHT, atol=0.01)
+    x, y, yaw = chair[-1]
+    edge_x = truth["scene"]["table_edge_x"]
+    assert 0.0 < edge_x - (x + task_scene.CHAIR_BACK_FRONT) < TUCK_GAP and abs(yaw) < TUCK_YAW_TOL
+    np.testing.assert_allclose(chair[0], truth["scene"]["chair_start"], atol=1e-6)
