@@ -9,7 +9,7 @@ Modes
     ``static``  the arm-only segments with the base still (static robot manipulation data). With the task's
                 ``static`` layout (``Task(static=True)``) the person stands within reach, so a static
                 handover is a complete episode; table_service's static script stops after its first
-                segment (utensils picked and held).
+                segment (utensils picked and held); push_chair has none (mobile only).
 
 Each script is a Python generator of commands; :meth:`ScriptedExpert.act` returns the next one (and holds
 the last targets, base still, once the script is over).
@@ -74,6 +74,8 @@ class ScriptedExpert:
         elif isinstance(self.task, TableService):
             self._script = self._table_service()
         elif isinstance(self.task, PushChair):
+            if self.mode == "static":
+                raise ValueError("push_chair has no arm-only segment: its expert runs in mobile mode only")
             self._script = self._push_chair()
         else:  # pragma: no cover - every registered task has a script
             raise ValueError(f"no expert script for task {self.task.name!r}")
@@ -286,7 +288,7 @@ class ScriptedExpert:
         }
         yield from self.grip_both(1.0, 3)
         yield from self.arms_to({side: (p - [0.1, 0, 0], SIDE_GRASP) for side, p in posts.items()})
-        # The chair rolls at a touch: the posts go deep between the pads and the servos settle before they close.
+        # The chair rolls at a touch: the posts stop short of the gripper housing, the servos settle, then they close.
         yield from self.arms_to({side: (p + [CHAIR_GRASP_DEPTH, 0, 0], SIDE_GRASP) for side, p in posts.items()}, 0.1)
         yield from self.hold(10)
         yield from self.grip_both(0.0, 12)

@@ -155,3 +155,8 @@ def test_push_chair_stages_fail_when_violated(hold_command: np.ndarray) -> None:
 def test_push_chair_has_no_static_segment() -> None:
     with pytest.raises(ValueError, match="push_chair has no arm-only segment"):
         make_task("push_chair", static=True)
+    env = EmmaEnv("push_chair", render_cameras=False)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="push_chair has no arm-only segment: its expert runs in mobile mode only"):
+        ScriptedExpert(env.task_def, env.sim, "static")
+    env.close()
