@@ -71,6 +71,7 @@ PLATE_RIM_HEIGHT = 0.04
 # Office chair (push_chair), in the chair frame (x toward its front, z up from the floor).
 CHAIR_SEAT = (0.23, 0.23, 0.03, 0.48)  # seat half sizes (x, y, z) and centre height
 CHAIR_BACK_FRONT = -0.17  # x of the backrest's front face
+CHAIR_BACK_HALF_WIDTH = 0.2
 CHAIR_POSTS = (-0.28, 0.16, 0.55, 0.97)  # push posts behind the backrest: x, |y|, bottom and top height
 CHAIR_POST_RADIUS = 0.012
 CHAIR_GRASP_HEIGHT = 0.92  # where the robot grasps the posts: its elbows then clear a table top
@@ -279,7 +280,7 @@ def _add_office_chair(world: ET.Element, x: float, y: float, yaw: float) -> None
         fabric,
         name="office_chair_back",
         type="box",
-        size=_f(0.03, 0.2, back_half_z),
+        size=_f(0.03, CHAIR_BACK_HALF_WIDTH, back_half_z),
         pos=_f(CHAIR_BACK_FRONT - 0.03, 0, back_z + 0.04),
         mass="2",
     )

@@ -426,7 +426,9 @@ class PushChair(Task):
         x, y, yaw = self.chair_pose()
         c, s = math.cos(yaw), math.sin(yaw)
         seat_front = x + c * scene.CHAIR_SEAT[0]
-        back_gap = self.edge_x - (x + c * scene.CHAIR_BACK_FRONT - abs(s) * 0.2)  # nearest backrest corner
+        back_gap = self.edge_x - (
+            x + c * scene.CHAIR_BACK_FRONT + abs(s) * scene.CHAIR_BACK_HALF_WIDTH
+        )  # nearer corner
         st.info["chair_back_gap"] = back_gap
         if st.reached == 0 and self.gripped_by_both():
             st.reached = 1
