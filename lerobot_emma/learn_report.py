@@ -56,6 +56,7 @@ class VariantResult:
     chosen: CheckpointScore
     checkpoint: Path  # the chosen checkpoint's pretrained_model folder
     test: list[dict]  # report.episode_outcomes on the test seeds
+    test_held: dict = field(default_factory=dict)  # report.held_commands of the test run
     test_video: Path | None = None  # one lerobot-eval video of the test run
     open_loop: dict = field(default_factory=dict)  # policies.emma.open_loop errors on the held-out demonstrations
 
@@ -274,12 +275,15 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
                 "test": {
                     "stages": tests[v.name],
                     "failures_per_stage": failure_counts(v.test, names),
+                    "held_on_non_finite_input": v.test_held,
                     "episodes": v.test,
                 },
             }
             for v in run.variants
         },
-        "comparison": comparison_rows(final, reference.name),
+        "comparison": comparison_rows(
+            final, reference.name, {v.name: [o["result"] == "success" for o in v.test] for v in run.variants}
+        ),
         "wall_time_s": {
             **time_split(run.timings, [v.name for v in run.variants] if run.concurrent_variants else ()),
             "concurrent_variants": run.concurrent_variants,
@@ -360,7 +364,10 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         "",
     ]
     lines += [
-        f"Two-proportion z-test, `{ref}` vs `{c['variant']}`: z = {c['z']:.2f}, p = {c['p_value']:.3g}."
+        f"Two-proportion z-test, `{ref}` vs `{c['variant']}`: z = {c['z']:.2f}, p = {c['p_value']:.3g} (its power to "
+        f"detect the paper's 82% vs 52% at these trials: {c['power_at_paper_rates']:.2f}); McNemar's exact test on "
+        f"the shared seeds: {c['mcnemar_only_reference']} seeds only `{ref}` solved, {c['mcnemar_only_variant']} only "
+        f"`{c['variant']}`, p = {c['mcnemar_p_value']:.3g}."
         for c in summary["comparison"]
     ]
     lines += ["", "## Protocol", "", "| seeds | first | count |", "|---|---|---|"]
@@ -426,6 +433,14 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         ]
     else:
         lines.append("No test trial failed.")
+    for variant, v in variants.items():
+        held = v["test"].get("held_on_non_finite_input") or {}
+        if held.get("held_steps"):
+            lines += [
+                "",
+                f"{variant}: the arms held and the base stopped on {held['held_steps']} control steps "
+                f"of {held['episodes']} test trials (a non-finite policy input).",
+            ]
     heads = list(variants[ref]["final_losses"])
     lines += [
         "",

@@ -60,6 +60,7 @@ from lerobot_emma.report import (
     checkpoint_train_seconds,
     comparison_rows,
     episode_outcomes,
+    held_commands,
     load_json,
     parse_train_log,
     plot_losses,
@@ -518,11 +519,12 @@ def write_report(
         lines += [
             "Two-proportion z-tests of task success against `emma`:",
             "",
-            "| variant | success | z | p |",
-            "|---|---|---|---|",
+            "| variant | success | z | p | power to detect the paper's 82% vs 52% |",
+            "|---|---|---|---|---|",
         ]
         lines += [
-            f"| {r['variant']} | {r['successes']}/{r['trials']} | {r['z']:.2f} | {r['p_value']:.3g} |"
+            f"| {r['variant']} | {r['successes']}/{r['trials']} | {r['z']:.2f} | {r['p_value']:.3g} | "
+            f"{r['power_at_paper_rates']:.2f} |"
             for r in comparison_rows(final, "emma")
         ]
         lines.append("")
@@ -629,6 +631,7 @@ def learn_variant(pipe: Pipeline, name: str, dataset: Path, training_data: str, 
         chosen=chosen,
         checkpoint=checkpoint,
         test=pipe.outcomes(folder, test.start),
+        test_held=held_commands(folder.with_suffix(".log").read_text()),
         test_video=videos[0] if videos else None,
     )
 
