@@ -63,6 +63,7 @@ class PushChairMotion(MotionScript):
         self._hold = -task_scene.CHAIR_POSTS[0] + STANCE_BEHIND_POSTS  # chair centre ahead of the body centre
         self._glance = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.2, 0.45))
         self._script()
+        self._chair_left = self._chair_ahead(self.person_at(np.array([self._t_release])).body)[0]  # where it stays
 
     @classmethod
     def from_scene(cls, scene: SceneContext) -> PushChairMotion:
@@ -73,6 +74,11 @@ class PushChairMotion(MotionScript):
             rng=scene.rng,
             config=scene.config,
         )
+
+    def _chair_ahead(self, body: np.ndarray) -> np.ndarray:
+        """Chair poses (N, 3) held by bodies at ``body`` (N, 3) (x, y, yaw): the inverse of :meth:`_body_behind`."""
+        x, y, yaw = body[:, 0], body[:, 1], body[:, 2]
+        return np.column_stack([x + self._hold * np.cos(yaw), y + self._hold * np.sin(yaw), yaw])
 
     def _body_behind(self, chair: np.ndarray) -> np.ndarray:
         """Body pose (x, y, yaw) holding the posts of a chair at ``chair`` (x, y, yaw)."""
@@ -152,16 +158,11 @@ class PushChairMotion(MotionScript):
     def chair_at(self, person: MotionState) -> np.ndarray:
         """The chair's pose (x, y, yaw) at the person's times: at its start, pushed (rigid with the body), left."""
         t = person.t
-        body = person.body
-        held = np.column_stack(
-            [body[:, 0] + self._hold * np.cos(body[:, 2]), body[:, 1] + self._hold * np.sin(body[:, 2]), body[:, 2]]
-        )
-        release = self.person_at(np.array([self._t_release])).body[0]
-        left = np.array(
-            [release[0] + self._hold * math.cos(release[2]), release[1] + self._hold * math.sin(release[2]), release[2]]
-        )
+        held = self._chair_ahead(person.body)
         return np.where(
-            (t < self._t_grasp)[:, None], self.chair_start, np.where((t < self._t_release)[:, None], held, left)
+            (t < self._t_grasp)[:, None],
+            self.chair_start,
+            np.where((t < self._t_release)[:, None], held, self._chair_left),
         )
 
     def objects_at(self, person: MotionState) -> dict[str, np.ndarray]:
