@@ -31,6 +31,9 @@ class ConvertOutputConfig:
     overwrite: bool = False
     # Video codec, any of LeRobot's: h264, libsvtav1 (lerobot-record's default), hevc, ...
     vcodec: str = "h264"
+    # Lossless video (H.264 4:4:4, crf 0, whatever --vcodec says): the frames decode as they were, e.g. for training
+    # at a low resolution, where lossy chroma subsampling visibly changes the image.
+    lossless: bool = False
     # false: LeRobot's default path (a PNG per frame, encoded at episode end) instead of streaming encoding.
     streaming: bool = True
     # Write a frame grid PNG of episode 0 here (a bare file name, e.g. preview.png, goes inside the output).
@@ -63,7 +66,9 @@ def run_conversion(
     cfg: ConvertOutputConfig, jobs: Sequence[Job], fps: int, image_shape: tuple[int, int, int], fovy_deg: float = 90.0
 ) -> dict:
     """Convert, optionally preview and push, print the summary (bad input: ``ConversionError`` or ``ValueError``)."""
-    options = WriteOptions(fps=fps, image_shape=image_shape, vcodec=cfg.vcodec, streaming=cfg.streaming)
+    options = WriteOptions(
+        fps=fps, image_shape=image_shape, vcodec=cfg.vcodec, streaming=cfg.streaming, lossless=cfg.lossless
+    )
     with quiet_lerobot_logs():
         summary = convert_jobs(jobs, cfg.output, cfg.repo_id, options, cfg.num_workers, cfg.overwrite, not cfg.quiet)
     png = cfg.preview_path()

@@ -64,6 +64,7 @@ class WriteOptions:
     streaming: bool = True
     encoder_threads: int | None = 1  # per camera stream (one encoder thread each); None: the codec decides
     use_videos: bool = True  # False: cameras as PNG frames inside the parquet files (LeRobot's ``image`` dtype)
+    lossless: bool = False  # videos that decode to the frames as rendered (:data:`LOSSLESS_ENCODER`)
 
     def features(self) -> dict[str, dict]:
         return schema.emma_features(self.image_shape, self.waypoint_history, use_videos=self.use_videos)
@@ -76,11 +77,17 @@ class ConversionError(ValueError):
 # Codec settings per codec: H.264 "veryfast" (default: ~3x less CPU than AV1 at the same file size for
 # 224x224 frames), otherwise LeRobot's own defaults (libsvtav1: preset 12, crf 30). GOP 2 as LeRobot's.
 CODEC_SETTINGS: dict[str, dict[str, Any]] = {"h264": {"preset": "veryfast", "crf": 23}}
+# Lossless H.264 without chroma subsampling: at the CPU preset's 64 px, 4:2:0 chroma (32x32) and crf 23 blur every
+# edge and bleed colour across the table's border, so training images would differ from the live camera's (a
+# mean 6/255, up to 128/255 per pixel at 64 px); this decodes within the RGB <-> YUV rounding of the rendered frames.
+LOSSLESS_ENCODER: dict[str, Any] = {"vcodec": "h264", "pix_fmt": "yuv444p", "crf": 0, "preset": "veryfast"}
 
 
 def _encoder_config(options: WriteOptions):
     from lerobot.configs import RGBEncoderConfig
 
+    if options.lossless:
+        return RGBEncoderConfig(**LOSSLESS_ENCODER)
     return RGBEncoderConfig(vcodec=options.vcodec, **CODEC_SETTINGS.get(options.vcodec, {}))
 
 

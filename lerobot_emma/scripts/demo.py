@@ -48,6 +48,7 @@ from lerobot_emma import schema
 from lerobot_emma.aria import AriaRecording, read_closed_loop_trajectory, read_wrist_and_palm_poses
 from lerobot_emma.aria.align import palms_in_world
 from lerobot_emma.datasets.ego import ego_camera_poses
+from lerobot_emma.datasets.writer import LOSSLESS_ENCODER
 from lerobot_emma.envs.tasks import make_task
 from lerobot_emma.geometry import ground_project
 from lerobot_emma.learn_protocol import TEST_SEEDS, CheckpointScore, SeedPlan, choose_checkpoint, successful_episodes
@@ -99,7 +100,7 @@ class Scale:
     image_size: int = schema.IMAGE_SHAPE[0]  # camera resolution of the recordings, datasets and evaluation env
     held_out_episodes: int = 0  # learn: held-out human and static demonstrations (open-loop chunk errors)
     stop_after_done_s: float | None = None  # sim recorder: end each episode this long after its task is done
-    robot_repeats: int = 1  # learn: the static robot episodes appear this often in EMMA's co-training merge
+    lossless_video: bool = False  # record and convert with lossless video (frames decode as the cameras rendered)
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
@@ -114,11 +115,13 @@ SCALES = {
     # evaluation's largest cost, and the policy resizes to 64 px anyway. Robot episodes end 0.5 s after the task is
     # done: the expert's retreat to its ready pose after a handover (a quarter of a static episode) looks like an
     # episode's start to the policy, with the opposite motion to follow, and fixed-length idle tails taught standing.
-    # The static episodes enter EMMA's merge twice: LeRobot's sampler draws frames uniformly, so this makes its
-    # batches about half robot, half human (the joints head learns from robot samples only; once, a third).
+    # 100 static episodes: with 50, EMMA's closed-loop reach stopped centimetres short even on its own training
+    # scenes. LeRobot's sampler draws frames uniformly, so 100 static episodes once make EMMA's batches about half
+    # robot, half human (the joints head learns from robot samples only). Lossless video: at 64 px, lossy 4:2:0
+    # encoding made every training image differ visibly from the live camera's.
     "learn": Scale(
-        *(40, 50, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
-        *(3, 5, 2, 64, 5, 0.5, 2),
+        *(40, 100, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
+        *(3, 5, 2, 64, 5, 0.5, True),
     ),
 }
 LEARN = "learn"
@@ -212,7 +215,13 @@ class Pipeline:
             f"--dataset.episode_time_s={episode_s}",
             "--dataset.reset_time_s=0",
             "--dataset.push_to_hub=false",
+            *(self.lossless_encoder_flags() if self.scale.lossless_video else []),
         ]
+
+    @staticmethod
+    def lossless_encoder_flags() -> list[str]:
+        """lerobot-record's ``--dataset.rgb_encoder.*`` flags for the converters' lossless encoding."""
+        return [f"--dataset.rgb_encoder.{key}={value}" for key, value in LOSSLESS_ENCODER.items()]
 
     def record_robot(self, mode: str, episodes: int, episode_s: float, *, seed: int) -> Path:
         root = self.work / f"raw_robot_{mode}"
@@ -246,8 +255,9 @@ class Pipeline:
 
     # -- stage 2: conversion -----------------------------------------------------------------------------
     def image_flags(self) -> list[str]:
-        """The converters' output resolution: the scale's camera resolution."""
-        return [f"--convert.image_height={self.scale.image_size}", f"--convert.image_width={self.scale.image_size}"]
+        """The converters' output resolution (the scale's camera resolution) and encoding."""
+        flags = [f"--convert.image_height={self.scale.image_size}", f"--convert.image_width={self.scale.image_size}"]
+        return flags + (["--lossless=true"] if self.scale.lossless_video else [])
 
     def convert_human(self, raw: Path, retarget: bool = True) -> Path:
         name = raw.name.removeprefix("raw_") + ("" if retarget else "_no_retarget")
@@ -676,13 +686,12 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
         robot[mode] = pipe.convert_robot(raw, kept)
     human = pipe.convert_human(raw_human)
     height = int(PRESETS["cpu"]["image_size"])
-    cotrain = pipe.resize(pipe.merge("cotrain", [human] + [robot["static"]] * scale.robot_repeats), height)
+    cotrain = pipe.resize(pipe.merge("cotrain", [human, robot["static"]]), height)
     control = pipe.resize(pipe.merge("control", [robot["static"], robot["mobile"]]), height)
     held_out = learn_held_out(pipe, seeds, height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
-    repeats = f" (x{scale.robot_repeats} in the merge)" if scale.robot_repeats > 1 else ""
     data = {
-        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos" + repeats),
+        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos"),
         "control": (control, f"{n['static']} static + {n['mobile']} mobile robot demos"),
     }
     # The variants train and evaluate concurrently, one core each: on 2 cores that is twice the throughput of
