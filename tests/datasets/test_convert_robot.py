@@ -87,6 +87,26 @@ def test_aloha_images_decode_to_the_source_frames(converted) -> None:
         assert np.abs(decoded - expected).mean() < 12.0
 
 
+def test_lossless_conversion_decodes_to_the_frames_exactly(converted, tmp_path: Path) -> None:
+    """``--lossless=true``: the video decodes to the resized source frame within RGB <-> YUV rounding (the lossy
+    default, 4:2:0 at crf 23, misses by far more at 32 px)."""
+    _, mobile, lossy_out = converted
+    (tmp_path / "in").mkdir()
+    (tmp_path / "in" / mobile.name).symlink_to(mobile)
+    out = tmp_path / "robot"
+    small = RobotConvertConfig(image_height=32, image_width=32, resample=True)
+    convert_robot.main(ConvertRobotConfig(episodes=tmp_path / "in", output=out, repo_id="local/lossless", convert=small,
+                                          lossless=True, quiet=True))  # fmt: skip
+    source = read_aloha_episode(mobile).images("cam_high", np.array([resample_indices(100, 50, 30)[7]]))[0]
+    expected = fit_image(source, (32, 32, 3)).astype(np.float64)
+    errors = []
+    for root, repo_id, episode in ((out, "local/lossless", 0), (lossy_out, "local/robot", 1)):
+        ds = LeRobotDataset(repo_id, root=root, episodes=[episode])
+        decoded = ds[7][schema.OBS_IMAGE_EGO].permute(1, 2, 0).numpy() * 255
+        errors.append(np.abs(decoded - expected).max())
+    assert errors[0] <= 2.0 < 10.0 < errors[1], errors
+
+
 def test_mobile_episode_integrates_base_velocities(converted) -> None:
     """Constant (v, omega) after the first half: the base pose follows the analytic arc; phases labelled."""
     _, mobile, out = converted
