@@ -20,8 +20,16 @@ Modules, one job each:
 
 from lerobot_emma.human_sim.config import HumanDemoConfig
 from lerobot_emma.human_sim.motion import motion_tasks
-from lerobot_emma.human_sim.recorder import GROUND_TRUTH, EpisodeInfo, record_episode
+from lerobot_emma.human_sim.recorder import GROUND_TRUTH, EpisodeInfo, ground_truth_phases, record_episode
 
 HUMAN_TASKS: tuple[str, ...] = motion_tasks()  # every task with a registered motion script
 
-__all__ = ["GROUND_TRUTH", "HUMAN_TASKS", "EpisodeInfo", "HumanDemoConfig", "motion_tasks", "record_episode"]
+__all__ = [
+    "GROUND_TRUTH",
+    "HUMAN_TASKS",
+    "EpisodeInfo",
+    "HumanDemoConfig",
+    "ground_truth_phases",
+    "motion_tasks",
+    "record_episode",
+]

@@ -167,6 +167,20 @@ def record_episode(
     )
 
 
+def ground_truth_phases(recording_dir: str | Path, timestamps_us: np.ndarray) -> np.ndarray:
+    """The scripted phase (0 manipulation, 1 navigation) of a simulated recording at device ``timestamps_us``.
+
+    Read from the ``ground_truth.json`` sidecar, nearest recorded frame; only benchmarks and reports read it.
+    """
+    path = Path(recording_dir) / GROUND_TRUTH
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no ground truth (only the simulated person writes one)")
+    frames = json.loads(path.read_text(encoding="utf-8"))["frames"]
+    truth_t = np.asarray(frames["tracking_timestamp_us"], dtype=np.int64)
+    nearest = np.clip(np.searchsorted(truth_t, np.asarray(timestamps_us, dtype=np.int64)), 0, len(truth_t) - 1)
+    return np.asarray(frames["phase"])[nearest]
+
+
 def _rounded(a: np.ndarray, decimals: int = 6) -> list | float | int:
     """JSON-ready values: floats rounded to ``decimals`` (NaN kept for the caller to reject), integers as is."""
     a = np.asarray(a)

@@ -45,15 +45,15 @@ from lerobot.configs.train import TRAIN_CONFIG_NAME
 from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK, PRETRAINED_MODEL_DIR
 
 from lerobot_emma import schema
-from lerobot_emma.aria import AriaRecording, read_closed_loop_trajectory, read_wrist_and_palm_poses
-from lerobot_emma.aria.align import palms_in_world
-from lerobot_emma.datasets.ego import ego_camera_poses
+from lerobot_emma.aria import AriaRecording
+from lerobot_emma.datasets.ego import recording_phases
 from lerobot_emma.datasets.writer import LOSSLESS_ENCODER
 from lerobot_emma.envs.tasks import make_task
 from lerobot_emma.geometry import ground_project
+from lerobot_emma.human_sim import GROUND_TRUTH, ground_truth_phases
 from lerobot_emma.learn_protocol import TEST_SEEDS, CheckpointScore, SeedPlan, choose_checkpoint, successful_episodes
 from lerobot_emma.learn_report import LearnRun, VariantResult, ego_pair, write_learn_results
-from lerobot_emma.phase import identify_phases_with_diagnostics, mean_over_frames, plot_phases
+from lerobot_emma.phase import mean_over_frames, plot_phases
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
 from lerobot_emma.policies.emma.open_loop import open_loop_errors
 from lerobot_emma.recording.sim_recorder import OUTCOMES_FILE, read_outcomes
@@ -440,27 +440,17 @@ class Pipeline:
 # -- figures from the human data -------------------------------------------------------------------------
 def human_figures(recording_dir: Path, out: Path) -> dict:
     """Retargeting (Fig. 3 style) and phase labels vs the simulated person's ground truth for one recording."""
-    recording = AriaRecording.from_folder(recording_dir, require_rgb=False)
-    trajectory = read_closed_loop_trajectory(recording.closed_loop_trajectory)
     fps = float(schema.FPS)
-    times, T_world_camera = ego_camera_poses(trajectory, recording.calibration, fps)
+    times, T_world_camera, diag = recording_phases(recording_dir, fps)
     ground = ground_project(T_world_camera)
     result = retarget_navigation(ground, 1.0 / fps)
     plot_retargeting(ground, result, 1.0 / fps, out / "retarget.png")
-    palms = np.full((len(times), 2, 3), np.nan)
-    if recording.wrist_and_palm_poses is not None:
-        palms = palms_in_world(read_wrist_and_palm_poses(recording.wrist_and_palm_poses), trajectory, times)
-    diag = identify_phases_with_diagnostics(T_world_camera[:, :3, 3], palms, fps)
     seconds = (times - times[0]) / 1e6
     plot_phases(seconds, diag.labels, diag.v_head, diag.v_hand, out / "phases.png", candidates=diag.candidates)
     summary = {"retarget": result.stats, "frames": len(times)}
-    truth_file = recording_dir / "ground_truth.json"
-    if truth_file.exists():
-        truth = load_json(truth_file)
-        truth_t = np.asarray(truth["frames"]["tracking_timestamp_us"], dtype=np.int64)
-        nearest = np.clip(np.searchsorted(truth_t, times), 0, len(truth_t) - 1)
-        labels = np.asarray(truth["frames"]["phase"])[nearest]
-        summary["phase_mof_vs_ground_truth"] = mean_over_frames(diag.labels, labels)
+    if (recording_dir / GROUND_TRUTH).exists():
+        truth = ground_truth_phases(recording_dir, times)
+        summary["phase_mof_vs_ground_truth"] = mean_over_frames(diag.labels, truth)
     return summary
 
 

@@ -31,6 +31,7 @@ from lerobot_emma.aria.align import device_poses_at, palms_in_world
 from lerobot_emma.aria.calibration import upright_T_device_camera
 from lerobot_emma.aria.camera_models import PinholeCamera
 from lerobot_emma.aria.rectify import Rectifier
+from lerobot_emma.datasets.ego import recording_phases
 from lerobot_emma.envs import scene as task_scene
 from lerobot_emma.geometry import ground_project, invert_pose, transform_points, up_from_gravity, wrap_angle
 from lerobot_emma.human_sim.body import NECK_TO_EYE
@@ -267,6 +268,16 @@ def test_phase_identification_scores_against_the_truth(rec: AriaRecording, truth
     assert set(np.unique(phase)) == {MANIPULATION, NAVIGATION}
     assert [s["phase"] for s in truth["segments"]] == [MANIPULATION, NAVIGATION, MANIPULATION, NAVIGATION]
     assert mean_over_frames(labels, phase) >= 0.9
+    # The bench's and the demo's path: the recording labelled at 30 fps, the sidecar read at those times.
+    own_times = np.asarray(truth["frames"]["tracking_timestamp_us"])
+    np.testing.assert_array_equal(human_sim.ground_truth_phases(rec.root, own_times), phase)
+    times, _, diag = recording_phases(rec.root, 30.0)
+    assert mean_over_frames(diag.labels, human_sim.ground_truth_phases(rec.root, times)) >= 0.9
+
+
+def test_ground_truth_phases_need_the_sidecar(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="ground_truth.json: no ground truth"):
+        human_sim.ground_truth_phases(tmp_path, np.array([0]))
 
 
 # ------------------------------------------------------------------------------------------------ CLI, errors
