@@ -7,6 +7,12 @@ Importing this package registers every plugin class it provides with LeRobot (po
 
 __version__ = "0.1.0"
 
+import os
+
+# Headless rendering unless the user chose a backend: MuJoCo reads MUJOCO_GL once, when it is first imported, and the
+# registration imports below import it.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from lerobot_emma import envs, policies, robots, teleoperators  # noqa: E402, F401  (registration side effects)
 from lerobot_emma.lerobot_compat import quiet_decoder_fallback  # noqa: E402
 

@@ -28,22 +28,19 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import gymnasium as gym
+import mujoco
+import numpy as np
 
-import gymnasium as gym  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from lerobot_emma import schema  # noqa: E402
-from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY  # noqa: E402
-from lerobot_emma.embodiment.rig import CAMERA_NAMES  # noqa: E402
-from lerobot_emma.envs import scene  # noqa: E402
-from lerobot_emma.envs.sim import READY_JOINTS, EmmaSimulation  # noqa: E402
-from lerobot_emma.envs.tasks import Task, TaskStatus, make_task  # noqa: E402
-from lerobot_emma.robot_command import CommandRejected  # noqa: E402
-from lerobot_emma.robot_observation import RobotObservationBuilder  # noqa: E402
+from lerobot_emma import schema
+from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
+from lerobot_emma.embodiment.rig import CAMERA_NAMES
+from lerobot_emma.envs import scene
+from lerobot_emma.envs.sim import READY_JOINTS, EmmaSimulation
+from lerobot_emma.envs.tasks import Task, TaskStatus, make_task
+from lerobot_emma.robot_command import CommandRejected
+from lerobot_emma.robot_observation import RobotObservationBuilder
 
 __all__ = ["OBS_KEY_TO_FEATURE", "OUTCOME_LOG", "EmmaEnv", "apply_layout"]
 

@@ -15,18 +15,15 @@ scene's shadows and multisampling off.
 from __future__ import annotations
 
 import math
-import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from lerobot_emma import schema  # noqa: E402
-from lerobot_emma.embodiment import viperx as vx  # noqa: E402
-from lerobot_emma.embodiment.rig import CAMERA_NAMES  # noqa: E402
-from lerobot_emma.envs import mjcf  # noqa: E402
-from lerobot_emma.robot_command import check_command  # noqa: E402
+from lerobot_emma import schema
+from lerobot_emma.embodiment import viperx as vx
+from lerobot_emma.embodiment.rig import CAMERA_NAMES
+from lerobot_emma.envs import mjcf
+from lerobot_emma.robot_command import check_command
 
 __all__ = ["READY_JOINTS", "EmmaSimulation"]
 

@@ -7,20 +7,17 @@ episode ends) and shows that moment from the overview camera and the robot's ego
 the stages reached.
 """
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
+from lerobot.configs import parser
+from tqdm.auto import tqdm
 
-import numpy as np  # noqa: E402
-from lerobot.configs import parser  # noqa: E402
-from tqdm.auto import tqdm  # noqa: E402
-
-from lerobot_emma.envs.env import EmmaEnv  # noqa: E402
-from lerobot_emma.envs.expert import ScriptedExpert  # noqa: E402
-from lerobot_emma.envs.tasks import TASKS  # noqa: E402
-from lerobot_emma.scripts import console_entry  # noqa: E402
+from lerobot_emma.envs.env import EmmaEnv
+from lerobot_emma.envs.expert import ScriptedExpert
+from lerobot_emma.envs.tasks import TASKS
+from lerobot_emma.scripts import console_entry
 
 
 @dataclass
