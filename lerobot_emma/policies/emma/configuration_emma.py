@@ -19,7 +19,8 @@ and no phase modulation::
     lerobot-train --policy.type=emma --policy.use_phase_modulation=false \\
         --dataset.repo_id=<mobile robot teleop dataset> ...
 
-The paper's "w/o phase identification" ablation is ``--policy.use_phase_modulation=false`` on EMMA's data.
+The paper's "w/o phase identification" ablation is ``--policy.use_phase_modulation=false`` on EMMA's data; its
+"separate navigation and manipulation models" ablation is ``--policy.type=emma_separate`` (:class:`EmmaSeparateConfig`).
 """
 
 from __future__ import annotations
@@ -269,3 +270,25 @@ class EmmaConfig(PreTrainedConfig):
     @property
     def reward_delta_indices(self) -> None:
         return None
+
+
+@PreTrainedConfig.register_subclass("emma_separate")
+@dataclass
+class EmmaSeparateConfig(EmmaConfig):
+    """Separate navigation and manipulation models (the paper's ablation of the unified policy), every field EMMA's.
+
+    Two networks of EMMA's architecture, trained together by one ``lerobot-train --policy.type=emma_separate`` run
+    on the same co-training data: the manipulation model on the joints loss only, the navigation model on the hand,
+    navigation and phase losses. At run time the navigation model's phase head switches between them (phase
+    modulation, so it cannot be turned off): in navigation the base follows the navigation model and the arms
+    hold; in manipulation the arms follow the manipulation model and the base holds.
+    """
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not self.use_phase_modulation:
+            raise ValueError(
+                "emma_separate switches between its two models on the predicted phase: use_phase_modulation must be "
+                "true (the unified policy without phase switching is --policy.type=emma --policy.use_phase_modulation="
+                "false)"
+            )

@@ -45,7 +45,7 @@ from lerobot_emma.images import random_shift, resize_to_height
 from lerobot_emma.lerobot_compat import use_column_queries
 from lerobot_emma.phase_control import arm_hold_mask, modulate_navigation
 
-from .configuration_emma import EmmaConfig
+from .configuration_emma import EmmaConfig, EmmaSeparateConfig
 from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, clamp_robot_command
 from .targets import HEAD_SLICES, embodiment_index, head_masks, observation_dim_masks
 
@@ -346,6 +346,10 @@ class EmmaPolicy(PreTrainedPolicy):
         self._warned: set[str] = set()
         self._planned_holds = 0  # samples of the last planned chunk that hold (non-finite input)
 
+    def head_outputs(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The raw (normalized) output of every head for a preprocessed batch."""
+        return self.model(batch)
+
     # ------------------------------------------------------------------ training
     def per_head_losses(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], dict[str, Tensor], Tensor]:
         """Per-sample head losses (B,) and activity (B,) of each head, plus the embodiment index (B,)."""
@@ -355,7 +359,7 @@ class EmmaPolicy(PreTrainedPolicy):
                 f"action must be the preprocessed (B, {self.config.chunk_size}, {len(schema.ACTION_NAMES)}) model "
                 f"chunk (run the EMMA preprocessor), got {tuple(targets.shape)}"
             )
-        pred = self.model(batch)
+        pred = self.head_outputs(batch)
         emb = embodiment_index(batch[schema.OBS_EMBODIMENT]).to(targets.device)
         masks = head_masks(targets, emb)
         errors = {head: (pred[head] - targets[..., HEAD_SLICES[head]]).abs() for head in ("joints", "ee", "nav")}
@@ -406,7 +410,7 @@ class EmmaPolicy(PreTrainedPolicy):
             if key not in batch:
                 raise KeyError(f"batch lacks {key!r}: run the EMMA preprocessor (policy_preprocessor) first")
         batch, broken = self._finite_inputs(batch)
-        pred = self.model(batch)
+        pred = self.head_outputs(batch)
         mean, std = batch[DECODE_MEAN].float(), batch[DECODE_STD].float()
         joints = pred["joints"] * std[:, None, _S["joints"]] + mean[:, None, _S["joints"]]
         nav = pred["nav"] * std[:, None, _S["base_pose"]] + mean[:, None, _S["base_pose"]]
@@ -470,6 +474,26 @@ class EmmaPolicy(PreTrainedPolicy):
         self._held.held += self._planned_holds
         self._held.steps += self._last_command.shape[0]
         return self._last_command
+
+
+class EmmaSeparatePolicy(EmmaPolicy):
+    """Separate navigation and manipulation models switched on the predicted phase (:class:`EmmaSeparateConfig`).
+
+    ``model`` is the manipulation model (its joints head is used), ``navigation_model`` the navigation model (hands,
+    navigation and phase heads); losses, decoding and phase modulation are EMMA's, so each model trains only on the
+    heads it is used for and the switch happens in :func:`decode_commands`.
+    """
+
+    config_class = EmmaSeparateConfig
+    name = "emma_separate"
+
+    def __init__(self, config: EmmaSeparateConfig, dataset_stats=None, dataset_meta=None, **kwargs):  # noqa: ANN001
+        super().__init__(config, dataset_stats, dataset_meta, **kwargs)
+        self.navigation_model = EmmaModel(config)
+
+    def head_outputs(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        navigation = self.navigation_model(batch)
+        return {"joints": self.model(batch)["joints"], **{head: navigation[head] for head in ("ee", "nav", "phase")}}
 
 
 def decode_commands(

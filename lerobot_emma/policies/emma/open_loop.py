@@ -70,7 +70,7 @@ def open_loop_errors(
         batch["task"] = [it["task"] for it in items]
         with torch.inference_mode():
             batch = pre(batch)
-            pred = policy.model(batch)
+            pred = policy.head_outputs(batch)
         _accumulate(sums, pred, batch)
     out: dict[str, dict[str, float]] = {}
     for (source, name), (total, count) in sums.items():

@@ -302,3 +302,7 @@ def make_emma_pre_post_processors(
             to_output=transition_to_policy_action,
         ),
     )
+
+
+# ``--policy.type=emma_separate``: the same pipelines (LeRobot looks the factory up by the policy type's name).
+make_emma_separate_pre_post_processors = make_emma_pre_post_processors
