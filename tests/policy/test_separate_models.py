@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import subprocess
 from collections.abc import Callable
 from pathlib import Path
@@ -63,10 +64,11 @@ def test_switching_cannot_be_turned_off() -> None:
         separate_config(use_phase_modulation=False)
 
 
-def test_lerobot_train_trains_and_saves_both_models(
+def test_lerobot_train_saves_both_models_and_lerobot_eval_runs_them_on_push_chair(
     tiny_dataset,
     train_command: Callable[[Path, Path, int], list[str]],
     run_command: Callable[..., subprocess.CompletedProcess[str]],
+    console_script: Callable[[str], str],
     tmp_path: Path,
 ) -> None:
     out = tmp_path / "run"
@@ -83,3 +85,8 @@ def test_lerobot_train_trains_and_saves_both_models(
     _, pre, _, dataset = make_all(tiny_dataset[0], policy.config)
     chunk = policy.predict_action_chunk(pre(collate(dataset, [N_FRAMES + 2])))
     assert chunk.shape == (1, policy.config.chunk_size, len(schema.ROBOT_COMMAND_NAMES))
+    evaluation = tmp_path / "eval"
+    cmd = [console_script("lerobot-eval"), f"--policy.path={path}", "--env.type=emma", "--env.task=push_chair"]
+    cmd += ["--env.episode_length=8", "--env.image_size=64", "--eval.n_episodes=1", "--eval.batch_size=1"]
+    run_command([*cmd, "--policy.device=cpu", f"--output_dir={evaluation}"], timeout=300)
+    assert json.loads((evaluation / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
