@@ -185,3 +185,19 @@ def test_stop_after_done_ends_each_episode_that_long_after_its_task_is_done(tmp_
 
     with pytest.raises(ValueError, match="stop_after_done_s must be >= 0"):
         SimRecordConfig(dataset=cfg.dataset, stop_after_done_s=-1.0)
+
+
+def test_dart_noise_perturbs_the_executed_joints_and_records_the_experts_command(tmp_path: Path) -> None:
+    """``--robot.joint_noise_rad``: the states move off the clean recording's, the recorded commands do not (the
+    static expert follows its own plan, so its first second of commands is the same in both)."""
+    recorded = {}
+    for noise in (0.0, 0.05):
+        root = tmp_path / f"noise_{noise}"
+        flags = [f.replace(f"time_s={EPISODE_S}", "time_s=1") for f in common_flags(root, SEED, 1)]
+        flags += [f"--robot.calibration_dir={tmp_path / 'calibration'}", f"--robot.joint_noise_rad={noise}"]
+        record_sim(draccus.parse(SimRecordConfig, args=[*flags, "--num_workers=1"]))
+        recorded[noise] = episode(LeRobotDataset("local/emma_sim_record_test", root=root), 0)
+    clean, noisy = recorded[0.0], recorded[0.05]
+    np.testing.assert_allclose(noisy["action"], clean["action"], rtol=0, atol=1e-6)
+    arm = [i for i in range(14) if i not in (6, 13)]
+    assert np.abs(noisy["observation.state"][:, arm] - clean["observation.state"][:, arm]).max() > 0.02

@@ -20,6 +20,7 @@ from lerobot.teleoperators.utils import make_teleoperator_from_config
 import lerobot_emma  # noqa: F401
 from lerobot_emma import robot_observation, schema
 from lerobot_emma.embodiment import rig
+from lerobot_emma.envs.sim import READY_JOINTS
 from lerobot_emma.robot_command import CommandRejected
 from lerobot_emma.robots.emma_sim import EmmaSim, EmmaSimConfig
 from lerobot_emma.teleoperators.emma_expert import EmmaExpert, EmmaExpertConfig
@@ -84,6 +85,29 @@ def test_expert_teleop_drives_the_sim_robot(robot: EmmaSim, tmp_path: Path) -> N
     with pytest.raises(KeyError, match="lacks"):
         robot.send_action({"left_waist.pos": 0.0})
     teleop.disconnect()
+
+
+def test_dart_noise_moves_the_arm_joints_only_and_keeps_the_rejection_rule(tmp_path: Path) -> None:
+    """``joint_noise_rad``: correlated noise of that size on the executed arm joints; grippers and base exact."""
+    config = EmmaSimConfig(image_size=32, joint_noise_rad=0.03, joint_noise_time_s=0.2, calibration_dir=tmp_path)
+    robot = EmmaSim(config)
+    robot.connect()
+    try:
+        ready = np.concatenate([READY_JOINTS, [0.1, 0.05]])
+        action = dict(zip(schema.ROBOT_COMMAND_NAMES, ready.tolist(), strict=True))
+        sent = [robot.send_action(action) for _ in range(300)]
+        noise = np.array([[s[k] for k in schema.ROBOT_COMMAND_NAMES] for s in sent]) - ready
+        arm = [i for i, name in enumerate(schema.ROBOT_COMMAND_NAMES[:14]) if "gripper" not in name]
+        assert 0.02 < noise[:, arm].std() < 0.04
+        lag = np.corrcoef(noise[:-1, arm].ravel(), noise[1:, arm].ravel())[0, 1]
+        assert lag == pytest.approx(np.exp(-1 / (30 * 0.2)), abs=0.05)  # one step of the 0.2-s correlation time
+        np.testing.assert_array_equal(noise[:, [6, 13, 14, 15]], 0.0)
+        with pytest.raises(CommandRejected, match="base_linear"):
+            robot.send_action({**action, "base_linear.vel": 9.0})
+    finally:
+        robot.disconnect()
+    with pytest.raises(ValueError, match="joint_noise_rad must be >= 0"):
+        EmmaSimConfig(joint_noise_rad=-0.1, calibration_dir=tmp_path)
 
 
 def test_robot_starts_a_new_seeded_episode_after_its_episode_time(tmp_path: Path) -> None:

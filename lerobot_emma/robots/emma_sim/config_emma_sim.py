@@ -33,6 +33,12 @@ class EmmaSimConfig(RobotConfig):
     reset_time_s: float = 60.0  # = --dataset.reset_time_s
     wall_clock_episodes: bool = True  # next episode after episode_time_s + reset_time_s of wall time
     sim_id: str = "emma_sim"  # the emma_expert teleoperator drives the sim registered under this id
+    # DART-style demonstrations (Laskey et al. 2017): the arm joint targets the robot executes get temporally
+    # correlated Gaussian noise of this standard deviation (rad; grippers and base untouched), while lerobot-record
+    # and the sim recorder store the teleoperator's own command. The data then holds states off the nominal path
+    # labelled with the way back to it, against compounding errors of a cloned policy. 0: off.
+    joint_noise_rad: float = 0.0
+    joint_noise_time_s: float = 0.5  # correlation time of the noise (an Ornstein-Uhlenbeck process)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -42,3 +48,5 @@ class EmmaSimConfig(RobotConfig):
             raise ValueError(f"--robot.task={self.task!r} is not an EMMA task; choose one of {sorted(TASKS)}")
         if self.episode_time_s <= 0 or self.reset_time_s < 0:
             raise ValueError("--robot.episode_time_s must be > 0 and --robot.reset_time_s >= 0")
+        if self.joint_noise_rad < 0 or self.joint_noise_time_s <= 0:
+            raise ValueError("--robot.joint_noise_rad must be >= 0 and --robot.joint_noise_time_s > 0")

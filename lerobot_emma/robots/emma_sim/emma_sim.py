@@ -18,11 +18,15 @@ from lerobot.robots import Robot
 
 from lerobot_emma import robot_observation, schema
 from lerobot_emma.embodiment import rig
+from lerobot_emma.robot_command import COMMAND_LOWER, COMMAND_UPPER, check_command
 from lerobot_emma.robots.emma_sim.config_emma_sim import EmmaSimConfig
 
 __all__ = ["ACTIVE_SIMS", "EmmaSim"]
 
 logger = logging.getLogger(__name__)
+
+#: Command dims the DART perturbation moves: the 12 arm joints (not the grippers, not the base).
+PERTURBED_JOINTS = np.array([i for i, name in enumerate(schema.ROBOT_COMMAND_NAMES[:14]) if "gripper" not in name])
 
 #: Connected simulated robots by ``sim_id`` (the scripted teleoperator looks its scene up here).
 ACTIVE_SIMS: dict[str, EmmaSim] = {}
@@ -82,6 +86,8 @@ class EmmaSim(Robot):
         self.obs, self.info = self.env.reset(seed=self.config.seed + self.episode_index)
         self._episode_start = time.perf_counter()
         self._done_logged = False
+        self._noise_rng = np.random.default_rng([self.config.seed + self.episode_index, 0xDA27])
+        self._noise = np.zeros(len(PERTURBED_JOINTS))
         logger.info("emma_sim: episode %d (seed %d)", self.episode_index, self.config.seed + self.episode_index)
 
     def get_observation(self) -> dict:
@@ -105,6 +111,8 @@ class EmmaSim(Robot):
         if missing:
             raise KeyError(f"emma_sim action lacks {missing}; expected keys {schema.ROBOT_COMMAND_NAMES}")
         command = np.array([float(action[k]) for k in schema.ROBOT_COMMAND_NAMES])
+        if self.config.joint_noise_rad > 0:
+            command = self._perturbed(command)
         applied = self.env.sim.apply(command)
         status = self.env.task_def.update()
         self.obs = self.env._observation()
@@ -115,6 +123,19 @@ class EmmaSim(Robot):
                 "emma_sim: episode %d: %s, stage %s", self.episode_index, status.failure or "success", status.stage
             )
         return dict(zip(schema.ROBOT_COMMAND_NAMES, applied.tolist(), strict=True))
+
+    def _perturbed(self, command: np.ndarray) -> np.ndarray:
+        """``command`` with the next step of the episode's Ornstein-Uhlenbeck noise on its arm joints (DART).
+
+        The command is checked first, so a command the robot would reject is still rejected, unperturbed.
+        """
+        out = check_command(command)
+        decay = np.exp(-1.0 / (self.config.fps * self.config.joint_noise_time_s))
+        fresh = self._noise_rng.normal(0.0, self.config.joint_noise_rad, len(PERTURBED_JOINTS))
+        self._noise = decay * self._noise + np.sqrt(1.0 - decay**2) * fresh
+        lower, upper = COMMAND_LOWER[PERTURBED_JOINTS], COMMAND_UPPER[PERTURBED_JOINTS]
+        out[PERTURBED_JOINTS] = np.clip(out[PERTURBED_JOINTS] + self._noise, lower, upper)
+        return out
 
     def disconnect(self) -> None:
         if not self.is_connected:
