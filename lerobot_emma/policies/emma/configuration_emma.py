@@ -62,10 +62,6 @@ PRESETS: dict[str, dict[str, object]] = {
         "dropout": 0.0,  # attention dropout forces PyTorch's slow attention path (a third of the update time)
         "n_action_steps": 10,
         "image_shift": 4,  # a small encoder from scratch on a few dozen scenes memorises them without it
-        # Against copycat joints: without it the learn run's EMMA set its arm targets from the measured joints (the same
-        # live state with the demonstration's images gave the live state's targets, not the demonstration's), so a state
-        # off the demonstrations' path led the arm back and it hovered short of the glass.
-        "proprio_dropout": 0.5,
         "optimizer_lr": 5e-4,  # a small model from random init: 1e-4 was still far from fitting after 6000 steps
         "optimizer_lr_backbone": 5e-4,
         # bf16 autocast in lerobot-train and lerobot-eval, where bf16 is native (`bf16_autocast_is_native`): AMX-bf16
