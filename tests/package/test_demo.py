@@ -119,8 +119,11 @@ def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pyte
         schema.Embodiment.ROBOT,
     }
     assert _embodiments(work / "control_64", "local/emma_control_64") == {schema.Embodiment.ROBOT}
-    # The static episodes enter EMMA's merge twice; the kept one ended 0.5 s after its task was done, not at 10 s.
-    assert LeRobotDataset("local/emma_cotrain", root=work / "cotrain").num_episodes == 1 + 2 * 1
+    # The kept static episode enters EMMA's merge once; it ended 0.5 s after its task was done, not at 10 s.
+    assert LeRobotDataset("local/emma_cotrain", root=work / "cotrain").num_episodes == 1 + 1
+    for recorded in ("raw_robot_static", "robot_static"):  # lossless video from the recorder through the converter
+        ego = json.loads((work / recorded / "meta/info.json").read_text())["features"][schema.OBS_IMAGE_EGO]["info"]
+        assert (ego["video.pix_fmt"], ego["video.crf"]) == ("yuv444p", 0), recorded
     kept = [o for o in json.loads((work / "raw_robot_static/meta/episode_outcomes.json").read_text()) if o["success"]]
     assert [o["frames"] < 10 * 30 for o in kept] == [True]
 
