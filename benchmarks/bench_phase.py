@@ -14,19 +14,16 @@ has no target: the paper runs it without phase switching. PASS/MISS is printed; 
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
+from tqdm.auto import tqdm
 
-import numpy as np  # noqa: E402
-from tqdm.auto import tqdm  # noqa: E402
-
-from lerobot_emma import schema  # noqa: E402
-from lerobot_emma.datasets.ego import recording_phases  # noqa: E402
-from lerobot_emma.human_sim import HUMAN_TASKS, HumanDemoConfig, ground_truth_phases, record_episode  # noqa: E402
-from lerobot_emma.phase import PhaseConfig, mean_over_frames  # noqa: E402
+from lerobot_emma import schema
+from lerobot_emma.datasets.ego import recording_phases
+from lerobot_emma.human_sim import HUMAN_TASKS, HumanDemoConfig, ground_truth_phases, record_episode
+from lerobot_emma.phase import PhaseConfig, mean_over_frames
 
 NAME = "phase"
 TARGET = 0.92
