@@ -220,7 +220,7 @@ class Pipeline:
 
     @staticmethod
     def lossless_encoder_flags() -> list[str]:
-        """lerobot-record's ``--dataset.rgb_encoder.*`` flags for the converters' lossless encoding."""
+        """lerobot-record's ``--dataset.rgb_encoder.*`` flags that encode the recordings as ``--lossless=true`` does."""
         return [f"--dataset.rgb_encoder.{key}={value}" for key, value in LOSSLESS_ENCODER.items()]
 
     def record_robot(self, mode: str, episodes: int, episode_s: float, *, seed: int) -> Path:
