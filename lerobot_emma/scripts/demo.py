@@ -101,6 +101,8 @@ class Scale:
     held_out_episodes: int = 0  # learn: held-out human and static demonstrations (open-loop chunk errors)
     stop_after_done_s: float | None = None  # sim recorder: end each episode this long after its task is done
     lossless_video: bool = False  # record and convert with lossless video (frames decode as the cameras rendered)
+    # learn: DART noise (``--robot.joint_noise_rad``) on the arms while recording the training static demonstrations
+    static_joint_noise_rad: float = 0.0
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
@@ -118,10 +120,14 @@ SCALES = {
     # 100 static episodes: with 50, EMMA's closed-loop reach stopped centimetres short even on its own training
     # scenes. LeRobot's sampler draws frames uniformly, so 100 static episodes once make EMMA's batches about half
     # robot, half human (the joints head learns from robot samples only). Lossless video: at 64 px, lossy 4:2:0
-    # encoding made every training image differ visibly from the live camera's.
+    # encoding made every training image differ visibly from the live camera's. DART noise on the static
+    # demonstrations: closed loop, EMMA left its demonstrations within 10 steps and, a little off them, re-planned
+    # back to an earlier pose and hovered; demonstrations that start off the path and return to it show what to do
+    # there. 0.015 rad (about 1 cm at the gripper): at 0.02 the expert collided in 10 of 24 episodes; 130 recorded
+    # keep about as many as 100 clean ones did.
     "learn": Scale(
-        *(40, 100, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
-        *(3, 5, 2, 64, 5, 0.5, True),
+        *(40, 130, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
+        *(3, 5, 2, 64, 5, 0.5, True, 0.015),
     ),
 }
 LEARN = "learn"
@@ -236,8 +242,11 @@ class Pipeline:
         self.run(f"record {mode} robot episodes with lerobot-record", cmd, root / "meta" / "info.json")
         return root
 
-    def record_sim(self, mode: str, episodes: int, episode_s: float, *, seed: int, name: str | None = None) -> Path:
-        """``emma_expert`` episodes on seeds ``seed..``, as fast as the simulation runs (the sim recorder)."""
+    def record_sim(
+        self, mode: str, episodes: int, episode_s: float, *, seed: int, name: str | None = None, noise: float = 0.0
+    ) -> Path:
+        """``emma_expert`` episodes on seeds ``seed..``, as fast as the simulation runs (the sim recorder); ``noise``:
+        ``--robot.joint_noise_rad`` (DART: the arms execute the command plus noise, the command is recorded)."""
         root = self.work / f"raw_robot_{name or mode}"
         cmd = [
             sys.executable,
@@ -250,6 +259,8 @@ class Pipeline:
         ]
         if self.scale.stop_after_done_s is not None:
             cmd.append(f"--stop_after_done_s={self.scale.stop_after_done_s}")
+        if noise > 0:
+            cmd.append(f"--robot.joint_noise_rad={noise}")
         self.run(f"record {name or mode} robot episodes with the sim recorder", cmd, root / OUTCOMES_FILE)
         return root
 
@@ -662,8 +673,9 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     durations = {"static": scale.robot_episode_s, "mobile": scale.mobile_episode_s}
     demonstrations = {"human": {"recorded": len(seeds.human), "kept": len(seeds.human), "not_kept": {}}}
     robot = {}
+    noise = {"static": scale.static_joint_noise_rad, "mobile": 0.0}
     for mode, first in (("static", seeds.static), ("mobile", seeds.mobile)):
-        raw = pipe.record_sim(mode, len(first), durations[mode], seed=first.start)
+        raw = pipe.record_sim(mode, len(first), durations[mode], seed=first.start, noise=noise[mode])
         outcomes = read_outcomes(raw)
         kept = successful_episodes(outcomes)
         if not kept:
