@@ -90,6 +90,10 @@ class EmmaConfig(PreTrainedConfig):
             explicit flags that differ from the default win. Expanded at construction (saved as None).
         chunk_size: K = M, action steps predicted per call (M learnable action tokens).
         n_action_steps: steps executed from each chunk before re-planning (3 = 10 Hz at 30 fps).
+        temporal_ensemble_coeff: ACT's temporal ensembling at inference (LeRobot's ``ACTTemporalEnsembler``):
+            re-plan every step and execute the exponentially weighted mean (w_i = exp(-coeff * i), i = 0 the
+            oldest) of every chunk's command for this step; None executes chunks as planned. Needs
+            ``n_action_steps=1``.
         fps: control rate; converts consecutive predicted base poses into (v, omega) commands.
         vision_backbone: torchvision ResNet name for the image stems, or ``convnet`` (a light strided-conv
             stem for CPU training, see ``modeling_emma.ConvNetBackbone``).
@@ -121,6 +125,7 @@ class EmmaConfig(PreTrainedConfig):
     n_obs_steps: int = 1
     chunk_size: int = 50
     n_action_steps: int = 3
+    temporal_ensemble_coeff: float | None = None
     fps: int = schema.FPS
     waypoint_history: int = schema.WAYPOINT_HISTORY
 
@@ -186,6 +191,11 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(f"EMMA uses the current observation only: n_obs_steps must be 1, got {self.n_obs_steps}")
         if not 1 <= self.n_action_steps <= self.chunk_size:
             raise ValueError(f"n_action_steps must be in [1, chunk_size={self.chunk_size}], got {self.n_action_steps}")
+        if self.temporal_ensemble_coeff is not None and self.n_action_steps != 1:
+            raise ValueError(
+                "temporal_ensemble_coeff re-plans every step: it needs --policy.n_action_steps=1, "
+                f"got {self.n_action_steps}"
+            )
         if self.dim_model % self.n_heads:
             raise ValueError(f"dim_model ({self.dim_model}) must be divisible by n_heads ({self.n_heads})")
         for name in ("n_image_tokens", "n_proprio_tokens", "n_waypoint_tokens", "n_layers", "fps", "waypoint_history"):

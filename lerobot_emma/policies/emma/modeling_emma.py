@@ -19,7 +19,9 @@ samples), navigation (L1, samples with valid base targets: human, mobile robot),
 Inference decodes, per sample, with its source statistics (the preprocessor provides them): P(navigation)
 from the phase head, ``phase_control.modulate_navigation`` on the base pose chunk and
 ``phase_control.arm_hold_mask`` on the joints (``use_phase_modulation``), then (v, omega) from consecutive
-base poses, clamped to the limits, giving the 16-D ``schema.ROBOT_COMMAND_NAMES`` command chunk.
+base poses, clamped to the limits, giving the 16-D ``schema.ROBOT_COMMAND_NAMES`` command chunk. ``select_action``
+executes ``n_action_steps`` of each chunk or, with ``temporal_ensemble_coeff``, re-plans every step and executes
+ACT's temporal ensemble of every chunk's command for that step.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 import torchvision
+from lerobot.policies.act.modeling_act import ACTTemporalEnsembler
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 from torchvision.models._utils import IntermediateLayerGetter
@@ -342,6 +345,8 @@ class EmmaPolicy(PreTrainedPolicy):
         """Start an episode; says how many steps of the previous one held because of a non-finite input."""
         self._held.say_and_clear()
         self._action_queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
+        if self.config.temporal_ensemble_coeff is not None:
+            self._ensembler = ACTTemporalEnsembler(self.config.temporal_ensemble_coeff, self.config.chunk_size)
         self._last_command: Tensor | None = None  # (B, 16), the last command select_action emitted
         self._warned: set[str] = set()
         self._planned_holds = 0  # samples of the last planned chunk that hold (non-finite input)
@@ -465,9 +470,11 @@ class EmmaPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor]) -> Tensor:
-        """Next 16-D command; re-plans every ``n_action_steps`` steps."""
+        """Next 16-D command; re-plans every ``n_action_steps`` steps (every step with temporal ensembling)."""
         self.eval()
-        if len(self._action_queue) == 0:
+        if self.config.temporal_ensemble_coeff is not None:
+            self._action_queue.append(self._ensembler.update(self.predict_action_chunk(batch)))
+        elif len(self._action_queue) == 0:
             chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         self._last_command = self._action_queue.popleft()
