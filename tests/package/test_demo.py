@@ -22,14 +22,14 @@ from lerobot_emma.scripts import demo
 
 FIGURES = ("retarget.png", "phases.png", "human_preview.png", "loss.png", "success.png", "eval_frames.png")
 TINY = ["--episodes=1", "--trials=1", "--steps=2", "--eval_episode_length=30", "--episode_seconds=6"]
-# The learn scale at its smallest: the expert drops the glass of static seed 1000 (within 10 s it has not finished)
-# and completes static seed 1001 (9 s) and mobile seed 3000 (22 s), so the success filter keeps one of each. Cameras
-# at 64 px and one process per stage keep it to a few minutes.
+# The learn scale at its smallest: with the protocol's DART noise the expert has not finished static seed 1000 within
+# 9.4 s and completes static seed 1001 (8.8 s) and mobile seed 3000 (22 s), so the success filter keeps one of each.
+# Cameras at 64 px and one process per stage keep it to a few minutes.
 LEARN_TINY = [
     "--scale=learn",
     "--episodes=1",
     "--static_episodes=2",
-    "--episode_seconds=10",
+    "--episode_seconds=9.4",
     "--mobile_episode_seconds=24",
     "--steps=2",
     "--checkpoints=2",
@@ -95,9 +95,15 @@ def test_full_protocol_code_path_at_one_trial(tmp_path: Path, monkeypatch: pytes
 
 
 @pytest.mark.slow
-def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_learn_protocol_code_path_at_tiny_size(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     results = tmp_path / "results"
     note = run_demo(monkeypatch, f"--out={tmp_path / 'demo'}", *LEARN_TINY, f"--results_dir={results}")
+    recorders = [line for line in capsys.readouterr().out.splitlines() if "lerobot_emma.scripts.record_sim" in line]
+    noisy = {seed: "--robot.joint_noise_rad=0.015" in line for line in recorders for seed in ("1000", "2000", "3000")
+             if f"--robot.seed={seed} " in line}  # fmt: skip
+    assert noisy == {"1000": True, "2000": False, "3000": False}  # DART on the training static demonstrations only
     assert note == results / "handover_wine_learn.md"
     summary = json.loads((results / "handover_wine_learn.json").read_text())
     seeds = {k: range(v["start"], v["stop"]) for k, v in summary["seeds"].items()}
@@ -119,13 +125,13 @@ def test_learn_protocol_code_path_at_tiny_size(tmp_path: Path, monkeypatch: pyte
         schema.Embodiment.ROBOT,
     }
     assert _embodiments(work / "control_64", "local/emma_control_64") == {schema.Embodiment.ROBOT}
-    # The kept static episode enters EMMA's merge once; it ended 0.5 s after its task was done, not at 10 s.
+    # The kept static episode enters EMMA's merge once; it ended 0.5 s after its task was done, not at 9.4 s.
     assert LeRobotDataset("local/emma_cotrain", root=work / "cotrain").num_episodes == 1 + 1
     for recorded in ("raw_robot_static", "robot_static"):  # lossless video from the recorder through the converter
         ego = json.loads((work / recorded / "meta/info.json").read_text())["features"][schema.OBS_IMAGE_EGO]["info"]
         assert (ego["video.pix_fmt"], ego["video.crf"]) == ("yuv444p", 0), recorded
     kept = [o for o in json.loads((work / "raw_robot_static/meta/episode_outcomes.json").read_text()) if o["success"]]
-    assert [o["frames"] < 10 * 30 for o in kept] == [True]
+    assert [o["frames"] < 9.4 * 30 for o in kept] == [True]
 
     stages = list(demo.stage_names())
     note_text = note.read_text()
