@@ -61,7 +61,9 @@ PRESETS: dict[str, dict[str, object]] = {
         "head_hidden_dim": 128,
         "dropout": 0.0,  # attention dropout forces PyTorch's slow attention path (a third of the update time)
         "n_action_steps": 10,
-        "image_shift": 4,  # a small encoder from scratch on a few dozen scenes memorises them without it
+        # No random shift (image_shift stays 0): at 64 px the glass's whole 30-cm range spans 8 ego pixels, and a
+        # 4-px shift moved its apparent place by up to 15 cm. Step 4000 of the same training with and without it, on
+        # validation seeds 5000..5009: never within 17 cm of the glass with it, within 5 cm in 4 and 10 cm in 7 without.
         "optimizer_lr": 5e-4,  # a small model from random init: 1e-4 was still far from fitting after 6000 steps
         "optimizer_lr_backbone": 5e-4,
         # bf16 autocast in lerobot-train and lerobot-eval, where bf16 is native (`bf16_autocast_is_native`): AMX-bf16
