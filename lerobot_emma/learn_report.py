@@ -49,7 +49,7 @@ class VariantResult:
 
     name: str
     training_data: str  # what it was trained on, in words
-    train_flags: tuple[str, ...]  # the lerobot-train flags every run of the scale shares (preset, steps, ...)
+    train_flags: tuple[str, ...]  # its lerobot-train flags (preset, steps, ..., then its own)
     train_logs: list[str]  # lerobot-train's output, one text per (resumed) run
     train_seconds: dict[int, float]  # step -> training wall time at that checkpoint
     validation: dict[int, list[dict]]  # step -> report.episode_outcomes on the validation seeds
@@ -384,10 +384,17 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
     for source, d in summary["demonstrations"].items():
         dropped = ", ".join(f"{seed}: {reason}" for seed, reason in d["not_kept"].items()) or "-"
         lines.append(f"| {source} | {d['recorded']} | {d['kept']} | {dropped} |")
+    shared = [f for f in variants[ref]["train_flags"] if all(f in v["train_flags"] for v in variants.values())]
+    own = [
+        f"`{k}` adds `{' '.join(extra)}`"
+        for k, v in variants.items()
+        if (extra := [f for f in v["train_flags"] if f not in shared])
+    ]
     lines += [
         "",
-        f"Training: `lerobot-train --policy.type=emma {' '.join(variants[ref]['train_flags'])}` on the 64-px copy "
-        "of the merged dataset (`lerobot-emma-resize-dataset`), every checkpoint kept. Evaluation: "
+        f"Training: `lerobot-train --policy.type=emma {' '.join(shared)}` on the 64-px copy "
+        "of the merged dataset (`lerobot-emma-resize-dataset`), every checkpoint kept"
+        f"{''.join(f'; {o}' for o in own)}. Evaluation: "
         f"`lerobot-eval {ev['flags']}` ({ev['episode_length_steps']} control steps = {ev['episode_s']:.0f} s per "
         f"trial, within the task's {ev['task_time_limit_s']:.0f} s limit: a shorter trial can only lower success). "
         f"Checkpoint choice, on the validation seeds only: {summary['checkpoint_rule']}; the chosen checkpoint is "

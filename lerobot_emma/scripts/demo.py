@@ -598,9 +598,11 @@ def learn_seeds(scale: Scale) -> SeedPlan:
     )
 
 
-def learn_variant(pipe: Pipeline, name: str, dataset: Path, training_data: str, seeds: SeedPlan) -> VariantResult:
-    """Train ``name`` on ``dataset``, validate every checkpoint, test the chosen one once."""
-    pipe.train(name, dataset)
+def learn_variant(
+    pipe: Pipeline, name: str, dataset: Path, training_data: str, extra: tuple[str, ...], seeds: SeedPlan
+) -> VariantResult:
+    """Train ``name`` on ``dataset`` with ``extra`` flags, validate every checkpoint, test the chosen one once."""
+    pipe.train(name, dataset, extra)
     checkpoints = pipe.checkpoints(name)
     expected = pipe.scale.checkpoints
     if len(checkpoints) != expected:
@@ -635,7 +637,7 @@ def learn_variant(pipe: Pipeline, name: str, dataset: Path, training_data: str, 
     return VariantResult(
         name=name,
         training_data=training_data,
-        train_flags=pipe.train_flags(),
+        train_flags=(*pipe.train_flags(), *extra),
         train_logs=logs,
         train_seconds=checkpoint_train_seconds(logs),
         validation=validation,
@@ -692,9 +694,16 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     control = pipe.resize(pipe.merge("control", [robot["static"], robot["mobile"]]), height)
     held_out = learn_held_out(pipe, seeds, height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
+    # The control is Mobile ALOHA-like: no phase switching (paper Sec. V). Its phase labels come from Alg. 1 on the
+    # expert's mobile episodes, where the arms ride along with the base: only 12% of its frames were labelled
+    # navigation, so with switching on its base held still after every pick (run 7: 24 picks, 24 timeouts).
     data = {
-        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos"),
-        "control": (control, f"{n['static']} static + {n['mobile']} mobile robot demos"),
+        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos", ()),
+        "control": (
+            control,
+            f"{n['static']} static + {n['mobile']} mobile robot demos",
+            ("--policy.use_phase_modulation=false",),
+        ),
     }
     # The variants train and evaluate concurrently, one core each: on 2 cores that is twice the throughput of
     # running them one after the other with 2 threads each (OpenMP threads contending for the cores).

@@ -166,7 +166,15 @@ def test_learn_protocol_code_path_at_tiny_size(
     for figure in LEARN_FIGURES:
         assert (results / "handover_wine_learn" / figure).stat().st_size > 1000, figure
         assert f"(handover_wine_learn/{figure})" in note_text
+    # The control is Mobile ALOHA-like: trained and evaluated without phase switching; EMMA with it.
+    off = "--policy.use_phase_modulation=false"
+    flags = {name: v["train_flags"] for name, v in summary["variants"].items()}
+    assert off in flags["control"] and off not in flags["emma"]
+    assert f"`control` adds `{off}`" in note_text
+    control = EmmaPolicy.from_pretrained(work / "train_control/checkpoints/last/pretrained_model")
+    assert not control.config.use_phase_modulation
     policy = EmmaPolicy.from_pretrained(results / "handover_wine_learn" / "pretrained_model")
+    assert policy.config.use_phase_modulation
     assert policy.config.image_size == PRESETS["cpu"]["image_size"]
     assert summary["checkpoint"]["step"] == summary["variants"]["emma"]["chosen_step"]
     assert summary["checkpoint"]["size_mb"] < 50
