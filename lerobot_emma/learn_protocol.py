@@ -21,7 +21,8 @@ from ``numpy.random.default_rng(seed)``). Note that lerobot-eval's default ``--s
 The held-out demonstrations are never trained on: they measure each head's open-loop chunk error
 (:mod:`lerobot_emma.policies.emma.open_loop`). Only demonstrations the scripted expert completed are converted
 (standard practice for imitation data: a dropped glass is not a behaviour to imitate). Checkpoints are chosen on
-the validation seeds only (:data:`CHECKPOINT_RULE`) and the chosen one is evaluated once on the test seeds.
+the validation seeds only (:data:`CHECKPOINT_RULE`), together with an inference setting where a configuration
+has candidates (:data:`INFERENCE_CANDIDATES`), and the chosen pair is evaluated once on the test seeds.
 """
 
 from __future__ import annotations
@@ -41,9 +42,18 @@ TEST_SEED = 9000
 TEST_SEEDS = 50
 
 CHECKPOINT_RULE = (
-    "highest full-task success on the validation seeds; ties broken by the mean number of stages reached, "
-    "then by the later training step"
+    "highest full-task success on the validation seeds over every checkpoint and candidate inference setting; "
+    "ties broken by the mean number of stages reached, then by the later training step, then by the default "
+    "setting"
 )
+
+# Inference settings each configuration's checkpoints are validated with, besides its own config (the first).
+# EMMA: how its base leaves a manipulation phase (``--policy.phase_switch``). Run 7's EMMA turned its base
+# during the reach: the phase head put navigation late in the chunk and the paper's ramp drove toward it at once.
+INFERENCE_CANDIDATES: dict[str, tuple[tuple[str, ...], ...]] = {
+    "emma": ((), ("--policy.phase_switch=wait",)),
+    "control": ((),),
+}
 
 
 @dataclass(frozen=True)
@@ -106,12 +116,13 @@ def successful_episodes(outcomes: Sequence[Mapping]) -> list[int]:
 
 @dataclass(frozen=True)
 class CheckpointScore:
-    """Validation result of one saved checkpoint."""
+    """Validation result of one saved checkpoint under one inference setting."""
 
     step: int
     successes: int  # full-task successes on the validation seeds
     trials: int
     mean_stages: float  # mean number of subtask stages reached
+    eval_flags: tuple[str, ...] = ()  # the setting's lerobot-eval flags; () is the checkpoint's own config
 
     @property
     def rate(self) -> float:
@@ -124,4 +135,4 @@ def choose_checkpoint(scores: Sequence[CheckpointScore]) -> CheckpointScore:
         raise ValueError("no checkpoint was evaluated on the validation seeds")
     if len({s.trials for s in scores}) != 1:
         raise ValueError(f"checkpoints were validated on different numbers of seeds: {[s.trials for s in scores]}")
-    return max(scores, key=lambda s: (s.successes, s.mean_stages, s.step))
+    return max(scores, key=lambda s: (s.successes, s.mean_stages, s.step, not s.eval_flags))

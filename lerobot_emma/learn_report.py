@@ -52,7 +52,7 @@ class VariantResult:
     train_flags: tuple[str, ...]  # its lerobot-train flags (preset, steps, ..., then its own)
     train_logs: list[str]  # lerobot-train's output, one text per (resumed) run
     train_seconds: dict[int, float]  # step -> training wall time at that checkpoint
-    validation: dict[int, list[dict]]  # step -> report.episode_outcomes on the validation seeds
+    validation: dict[tuple[int, tuple[str, ...]], list[dict]]  # (step, eval flags) -> outcomes on validation seeds
     chosen: CheckpointScore
     checkpoint: Path  # the chosen checkpoint's pretrained_model folder
     test: list[dict]  # report.episode_outcomes on the test seeds
@@ -194,11 +194,12 @@ def copy_checkpoint(checkpoint: Path, target: Path) -> float:
 
 def _validation_rows(variant: VariantResult, n_stages: int) -> list[dict]:
     rows = []
-    for step, outcomes in sorted(variant.validation.items()):
+    for (step, flags), outcomes in sorted(variant.validation.items()):
         reached = [o["stages_reached"] for o in outcomes]
         rows.append(
             {
                 "step": step,
+                "eval_flags": list(flags),
                 "train_s": variant.train_seconds.get(step, float("nan")),
                 "successes": sum(r == n_stages for r in reached),
                 "trials": len(reached),
@@ -213,6 +214,17 @@ def _final_losses(logs: Sequence[str], last: int = 3) -> dict[str, float]:
     """Mean of the last ``last`` logged values of every loss term (the per-head errors at the end of training)."""
     series = parse_train_log("\n".join(logs))
     return {key: float(np.mean([v for _, v in points[-last:]])) for key, points in sorted(series.items())}
+
+
+def _series(variant: str, eval_flags: Sequence[str]) -> str:
+    """A learning-curve label: the configuration, and the inference setting when it is not its own config."""
+    return f"{variant} {' '.join(eval_flags)}" if eval_flags else variant
+
+
+def _chosen(v: Mapping) -> str:
+    """The chosen checkpoint in words: its step and, when it has one, its inference setting."""
+    flags = " ".join(v["chosen_eval_flags"])
+    return f"step {v['chosen_step']}" + (f" with `{flags}`" if flags else "")
 
 
 def _pct(row: Mapping) -> str:
@@ -233,7 +245,12 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
     tests = {v.name: stage_success_table([o["stages_reached"] for o in v.test], names) for v in run.variants}
     final = {v.name: (tests[v.name][-1]["successes"], len(v.test)) for v in run.variants}
 
-    plot_learning_curve(val_rows, {v.name: v.chosen.step for v in run.variants}, n, figures / "learning_curve.png")
+    curves, chosen = {}, {}
+    for v in run.variants:
+        for r in val_rows[v.name]:
+            curves.setdefault(_series(v.name, r["eval_flags"]), []).append(r)
+        chosen[_series(v.name, v.chosen.eval_flags)] = v.chosen.step
+    plot_learning_curve(curves, chosen, n, figures / "learning_curve.png")
     plot_stage_success(tests, figures / "test_success.png")
     for v in run.variants:
         plot_losses(parse_train_log("\n".join(v.train_logs)), figures / f"loss_{v.name}.png")
@@ -271,6 +288,7 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
                 "final_losses": _final_losses(v.train_logs),
                 "validation": val_rows[v.name],
                 "chosen_step": v.chosen.step,
+                "chosen_eval_flags": list(v.chosen.eval_flags),
                 "open_loop_held_out": v.open_loop,
                 "test": {
                     "stages": tests[v.name],
@@ -290,7 +308,12 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
             "stages": run.timings,
         },
         "ego_framing": run.ego,
-        "checkpoint": {"path": f"{name}/pretrained_model", "step": reference.chosen.step, "size_mb": size_mb},
+        "checkpoint": {
+            "path": f"{name}/pretrained_model",
+            "step": reference.chosen.step,
+            "eval_flags": list(reference.chosen.eval_flags),
+            "size_mb": size_mb,
+        },
         "figures": sorted(p.name for p in figures.glob("*.png")),
     }
     (results_dir / f"{name}.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -354,7 +377,7 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
     ]
     for variant, v in variants.items():
         row = v["test"]["stages"][-1]
-        lines.append(f"| {variant} | {v['training_data']} | step {v['chosen_step']} | {_pct(row)} | {_ci(row)} |")
+        lines.append(f"| {variant} | {v['training_data']} | {_chosen(v)} | {_pct(row)} | {_ci(row)} |")
     target = summary["target"]
     lines += [
         "",
@@ -409,18 +432,20 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         lines += [
             f"**{variant}**",
             "",
-            "| step | training min | full-task success | mean stages |",
-            "|---|---|---|---|",
+            "| step | lerobot-eval flags | training min | full-task success | mean stages |",
+            "|---|---|---|---|---|",
         ]
         for r in v["validation"]:
-            chosen = " (chosen)" if r["step"] == v["chosen_step"] else ""
+            pick = r["step"] == v["chosen_step"] and r["eval_flags"] == v["chosen_eval_flags"]
+            flags = " ".join(f"`{f}`" for f in r["eval_flags"]) or "-"
             lines.append(
-                f"| {r['step']}{chosen} | {r['train_s'] / 60:.1f} | {_pct(r)} | {r['mean_stages']:.2f} / {n_stages} |"
+                f"| {r['step']}{' (chosen)' if pick else ''} | {flags} | {r['train_s'] / 60:.1f} | {_pct(r)} "
+                f"| {r['mean_stages']:.2f} / {n_stages} |"
             )
         lines.append("")
     lines += ["## Staged success on the test seeds", "", f"![test success]({name}/test_success.png)", ""]
     for variant, v in variants.items():
-        lines += [f"**{variant}** (step {v['chosen_step']})", "", "| stage | success | 95% CI |", "|---|---|---|"]
+        lines += [f"**{variant}** ({_chosen(v)})", "", "| stage | success | 95% CI |", "|---|---|---|"]
         lines += [f"| {r['stage']} | {_pct(r)} | {_ci(r)} |" for r in v["test"]["stages"]]
         lines.append("")
     failures = {variant: v["test"]["failures_per_stage"] for variant, v in variants.items()}
@@ -494,7 +519,8 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         "",
         f"`{ckpt['path']}` ({ckpt['size_mb']:.1f} MB) is `{ref}` at step {ckpt['step']}:",
         "",
-        f"    lerobot-eval --policy.path={results_dir / ckpt['path']} {ev['flags']} \\",
+        f"    lerobot-eval --policy.path={results_dir / ckpt['path']} {' '.join([*ckpt['eval_flags'], ev['flags']])}"
+        " \\",
         f"      --seed={test['start']} --eval.n_episodes={test['count']} --output_dir=outputs/eval_learn",
     ]
     return lines

@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from lerobot_emma.geometry import wrap_angle
+from lerobot_emma.geometry import se2_relative, wrap_angle
 
-__all__ = ["arm_hold_mask", "modulate_navigation"]
+__all__ = ["PHASE_SWITCHES", "arm_hold_mask", "modulate_navigation"]
+
+# How the base leaves a manipulation phase (``EmmaConfig.phase_switch``).
+PHASE_SWITCHES = ("ramp", "wait")
 
 
 def _nav_steps(phases: np.ndarray, k: int) -> np.ndarray:
@@ -30,7 +33,7 @@ def arm_hold_mask(phases: np.ndarray) -> np.ndarray:
     return _nav_steps(phases, phases.shape[0])
 
 
-def modulate_navigation(nav_chunk: np.ndarray, phases: np.ndarray) -> np.ndarray:
+def modulate_navigation(nav_chunk: np.ndarray, phases: np.ndarray, switch: str = "ramp") -> np.ndarray:
     """Phase-aware modulation of a predicted base chunk (paper IV-C); returns a new (K, 3) array.
 
     ``nav_chunk`` (K, 3): future base poses (x, y, heading) in the base frame at time t, so the current pose
@@ -41,7 +44,10 @@ def modulate_navigation(nav_chunk: np.ndarray, phases: np.ndarray) -> np.ndarray
     * Current step manipulation: let j be the first navigation step. Steps k < j become
       ``(k+1)/(j+1) * nav[j]`` -- a linear ramp from the current pose (virtual index -1) to waypoint j, the
       heading ramping along the shortest arc, i.e. ``(k+1)/(j+1) * wrap(heading_j)``; steps >= j are left
-      unchanged. Without any navigation step the whole chunk is zeros (the base holds still).
+      unchanged (``switch="ramp"``, the paper's). ``switch="wait"``: steps < j hold the current pose and steps
+      >= j follow the predicted motion from waypoint j on (pose k becomes ``nav[j]^-1 * nav[k]``), so the base
+      does not move before the predicted switch. Without any navigation step the whole chunk is zeros (the
+      base holds still).
     * Current step navigation: each manipulation step is replaced by the last navigation-phase pose before
       it (the current navigation endpoint), x, y and heading alike; navigation steps are unchanged.
 
@@ -52,6 +58,8 @@ def modulate_navigation(nav_chunk: np.ndarray, phases: np.ndarray) -> np.ndarray
         raise ValueError(f"nav_chunk must have shape (K, 3) with K >= 1 (x, y, heading), got {nav.shape}")
     if not np.all(np.isfinite(nav)):
         raise ValueError("nav_chunk must be finite")
+    if switch not in PHASE_SWITCHES:
+        raise ValueError(f"switch must be one of {PHASE_SWITCHES}, got {switch!r}")
     is_nav = _nav_steps(phases, nav.shape[0])
     out = nav.copy()
     if not is_nav[0]:
@@ -59,6 +67,10 @@ def modulate_navigation(nav_chunk: np.ndarray, phases: np.ndarray) -> np.ndarray
         if nav_idx.size == 0:
             return np.zeros_like(nav)
         j = int(nav_idx[0])
+        if switch == "wait":
+            out[:j] = 0.0
+            out[j:] = se2_relative(nav[j], nav[j:])
+            return out
         target = nav[j].copy()
         target[2] = float(wrap_angle(target[2]))
         alpha = (np.arange(j) + 1.0) / (j + 1.0)

@@ -237,8 +237,8 @@ def plot_learning_curve(
 ) -> Path:
     """Validation success of every checkpoint against training step and training wall time, per variant.
 
-    ``curves[variant]`` rows: ``step``, ``train_s``, ``rate`` (full-task success), ``mean_stages``; the chosen
-    checkpoint of each variant is circled.
+    ``curves[series]`` rows: ``step``, ``train_s``, ``rate`` (full-task success), ``mean_stages``; ``chosen`` maps
+    the series a variant's choice fell in to its step, circled.
     """
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for (ax, key, label), scale in zip(
@@ -250,8 +250,9 @@ def plot_learning_curve(
             ax.plot(x, [r["rate"] for r in rows], "o-", color=color, label=f"{variant}: full-task success")
             stages = [r["mean_stages"] / n_stages for r in rows]
             ax.plot(x, stages, "s--", color=color, alpha=0.6, label=f"{variant}: mean stages reached / {n_stages}")
-            pick = next(r for r in rows if r["step"] == chosen[variant])
-            ax.plot(pick[key] / scale, pick["rate"], "o", ms=14, mfc="none", mec=color, mew=2)
+            if variant in chosen:
+                pick = next(r for r in rows if r["step"] == chosen[variant])
+                ax.plot(pick[key] / scale, pick["rate"], "o", ms=14, mfc="none", mec=color, mew=2)
         ax.set(xlabel=label, ylim=(-0.03, 1.03))
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("validation success")

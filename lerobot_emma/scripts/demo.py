@@ -51,7 +51,14 @@ from lerobot_emma.datasets.writer import LOSSLESS_ENCODER
 from lerobot_emma.envs.tasks import make_task
 from lerobot_emma.geometry import ground_project
 from lerobot_emma.human_sim import GROUND_TRUTH, ground_truth_phases
-from lerobot_emma.learn_protocol import TEST_SEEDS, CheckpointScore, SeedPlan, choose_checkpoint, successful_episodes
+from lerobot_emma.learn_protocol import (
+    INFERENCE_CANDIDATES,
+    TEST_SEEDS,
+    CheckpointScore,
+    SeedPlan,
+    choose_checkpoint,
+    successful_episodes,
+)
 from lerobot_emma.learn_report import LearnRun, VariantResult, ego_pair, write_learn_results
 from lerobot_emma.phase import mean_over_frames, plot_phases
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
@@ -598,10 +605,22 @@ def learn_seeds(scale: Scale) -> SeedPlan:
     )
 
 
+def setting_label(eval_flags: tuple[str, ...]) -> str:
+    """A folder-name suffix for an inference setting: '' for the checkpoint's own, e.g. 'phase_switch_wait'."""
+    return "_".join(f.removeprefix("--policy.").replace("=", "_").replace(".", "_") for f in eval_flags)
+
+
 def learn_variant(
-    pipe: Pipeline, name: str, dataset: Path, training_data: str, extra: tuple[str, ...], seeds: SeedPlan
+    pipe: Pipeline,
+    name: str,
+    dataset: Path,
+    training_data: str,
+    extra: tuple[str, ...],
+    seeds: SeedPlan,
+    settings: tuple[tuple[str, ...], ...] = ((),),
 ) -> VariantResult:
-    """Train ``name`` on ``dataset`` with ``extra`` flags, validate every checkpoint, test the chosen one once."""
+    """Train ``name`` on ``dataset`` with ``extra`` flags, validate every checkpoint under every inference setting
+    (``lerobot-eval`` flags), test the chosen pair once."""
     pipe.train(name, dataset, extra)
     checkpoints = pipe.checkpoints(name)
     expected = pipe.scale.checkpoints
@@ -612,25 +631,32 @@ def learn_variant(
     val, test = seeds.validation, seeds.test
     validation, scores = {}, []
     for step, checkpoint in checkpoints.items():
-        folder = pipe.evaluate(
-            f"{name}_val/{checkpoint.parent.name}",
-            checkpoint,
-            seed=val.start,
-            episodes=len(val),
-            title=f"validate {name} step {step} with lerobot-eval (seeds {val.start}..{val[-1]})",
-        )
-        validation[step] = pipe.outcomes(folder, val.start)
-        reached = [o["stages_reached"] for o in validation[step]]
-        successes = sum(o["result"] == "success" for o in validation[step])
-        scores.append(CheckpointScore(step, successes, len(reached), float(np.mean(reached))))
+        for flags in settings:
+            label = setting_label(flags)
+            folder = pipe.evaluate(
+                f"{name}_val/{checkpoint.parent.name}" + (f"_{label}" if label else ""),
+                checkpoint,
+                flags,
+                seed=val.start,
+                episodes=len(val),
+                title=f"validate {name} step {step}{' ' + ' '.join(flags) if flags else ''} with lerobot-eval "
+                f"(seeds {val.start}..{val[-1]})",
+            )
+            outcomes = validation[step, flags] = pipe.outcomes(folder, val.start)
+            reached = [o["stages_reached"] for o in outcomes]
+            successes = sum(o["result"] == "success" for o in outcomes)
+            scores.append(CheckpointScore(step, successes, len(reached), float(np.mean(reached)), flags))
     chosen = choose_checkpoint(scores)
     checkpoint = checkpoints[chosen.step]
+    label = setting_label(chosen.eval_flags)
     folder = pipe.evaluate(
-        f"{name}_test/{checkpoint.parent.name}",
+        f"{name}_test/{checkpoint.parent.name}" + (f"_{label}" if label else ""),
         checkpoint,
+        chosen.eval_flags,
         seed=test.start,
         episodes=len(test),
-        title=f"test {name} step {chosen.step} with lerobot-eval (seeds {test.start}..{test[-1]})",
+        title=f"test {name} step {chosen.step}{' ' + ' '.join(chosen.eval_flags) if chosen.eval_flags else ''} "
+        f"with lerobot-eval (seeds {test.start}..{test[-1]})",
     )
     videos = sorted((folder / "videos").rglob("*.mp4"))
     logs = [path.read_text() for path in pipe.train_log_paths(name)]
@@ -711,7 +737,12 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     if concurrent > 1:
         pipe.threads, pipe.echo = max(1, (os.cpu_count() or 1) // concurrent), False
     with ThreadPoolExecutor(max_workers=concurrent) as pool:
-        variants = list(pool.map(lambda name: learn_variant(pipe, name, *data[name], seeds), scale.variants))
+        variants = list(
+            pool.map(
+                lambda name: learn_variant(pipe, name, *data[name], seeds, INFERENCE_CANDIDATES.get(name, ((),))),
+                scale.variants,
+            )
+        )
     pipe.threads, pipe.echo = None, True
     for variant in variants:
         variant.open_loop = pipe.open_loop(variant.name, variant.checkpoint, held_out)

@@ -412,6 +412,21 @@ def test_modulate_manipulation_ramps_to_first_navigation_waypoint():
     np.testing.assert_array_equal(nav[0], [0.3, 0.1, 0.2])  # input untouched
 
 
+def test_modulate_manipulation_waits_for_the_switch_then_follows_the_predicted_motion():
+    # switch at j = 2, heading there pi/2: the motion after it is "1 m forward", then "1.5 forward, 1 right, turn right"
+    nav = np.array([[0.3, 0.1, 0.2], [0.1, -0.2, 0.0], [1.0, 0.5, np.pi / 2], [1.0, 1.5, np.pi / 2], [2.0, 2.0, 0.0]])
+    out = modulate_navigation(nav, np.array([0, 0, 1, 1, 0]), switch="wait")
+    expected = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [1.0, 0, 0], [1.5, -1.0, -np.pi / 2]])
+    np.testing.assert_allclose(out, expected, atol=1e-12)
+    np.testing.assert_array_equal(modulate_navigation(nav, np.zeros(5), switch="wait"), np.zeros((5, 3)))
+    current_nav = np.array([1, 1, 0, 0, 1])  # in navigation both switches hold the endpoint over manipulation steps
+    np.testing.assert_array_equal(
+        modulate_navigation(nav, current_nav, switch="wait"), modulate_navigation(nav, current_nav)
+    )
+    with pytest.raises(ValueError, match=r"switch must be one of \('ramp', 'wait'\), got 'jump'"):
+        modulate_navigation(nav, current_nav, switch="jump")
+
+
 def test_modulate_manipulation_without_navigation_holds_still():
     nav = np.array([[0.05, 0.01, 0.1], [0.02, -0.03, -0.1], [0.07, 0.0, 0.05]])
     np.testing.assert_array_equal(modulate_navigation(nav, np.zeros(3)), np.zeros((3, 3)))

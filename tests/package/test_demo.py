@@ -15,7 +15,7 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_emma import schema
-from lerobot_emma.learn_protocol import CheckpointScore, choose_checkpoint
+from lerobot_emma.learn_protocol import INFERENCE_CANDIDATES, CheckpointScore, choose_checkpoint
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
 from lerobot_emma.policies.emma.modeling_emma import EmmaPolicy
 from lerobot_emma.scripts import demo
@@ -137,9 +137,17 @@ def test_learn_protocol_code_path_at_tiny_size(
     note_text = note.read_text()
     for variant in ("emma", "control"):
         v = summary["variants"][variant]
-        assert [r["step"] for r in v["validation"]] == [1, 2]
-        scores = [CheckpointScore(r["step"], r["successes"], r["trials"], r["mean_stages"]) for r in v["validation"]]
-        assert v["chosen_step"] == choose_checkpoint(scores).step
+        settings = INFERENCE_CANDIDATES[variant]  # every checkpoint validated under every candidate setting
+        assert [(r["step"], tuple(r["eval_flags"])) for r in v["validation"]] == [
+            (s, f) for s in (1, 2) for f in settings
+        ]
+        scores = [
+            CheckpointScore(r["step"], r["successes"], r["trials"], r["mean_stages"], tuple(r["eval_flags"]))
+            for r in v["validation"]
+        ]
+        pick = choose_checkpoint(scores)
+        assert (v["chosen_step"], tuple(v["chosen_eval_flags"])) == (pick.step, pick.eval_flags)
+        chosen = f"step {pick.step}" + (f" with `{' '.join(pick.eval_flags)}`" if pick.eval_flags else "")
         assert [r["stage"] for r in v["test"]["stages"]] == stages
         assert all(0 <= r["ci_low"] <= r["rate"] <= r["ci_high"] <= 1 and r["trials"] == 1 for r in v["test"]["stages"])
         assert [e["seed"] for e in v["test"]["episodes"]] == [9000]
@@ -147,8 +155,8 @@ def test_learn_protocol_code_path_at_tiny_size(
             sum(sum(c.values()) for c in v["test"]["failures_per_stage"].values())
             == 1 - v["test"]["stages"][-1]["successes"]
         )
-        assert f"| {variant} | {v['training_data']} | step {v['chosen_step']} |" in note_text
-        assert f"**{variant}** (step {v['chosen_step']})" in note_text
+        assert f"| {variant} | {v['training_data']} | {chosen} |" in note_text
+        assert f"**{variant}** ({chosen})" in note_text
         open_loop = v["open_loop_held_out"]  # held-out human data: the hands and navigation heads' errors
         assert open_loop["checkpoint_step"] == v["chosen_step"] and open_loop["human"]["base_xy_m"] >= 0
         assert f"| {variant} | {v['chosen_step']} | human |" in note_text

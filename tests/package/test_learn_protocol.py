@@ -57,6 +57,9 @@ def test_checkpoint_rule_success_then_stages_then_later_step() -> None:
     assert choose_checkpoint([a, b, c]) == c
     assert choose_checkpoint([a, b]) == b
     assert choose_checkpoint([CheckpointScore(8, 4, 10, 1.0), c]).step == 8
+    wait = ("--policy.phase_switch=wait",)  # inference settings compete like checkpoints; full ties keep the default
+    assert choose_checkpoint([c, CheckpointScore(6, 3, 10, 2.5, wait)]) == c
+    assert choose_checkpoint([c, CheckpointScore(4, 3, 10, 2.6, wait)]).eval_flags == wait
     with pytest.raises(ValueError, match="different numbers of seeds"):
         choose_checkpoint([a, CheckpointScore(4, 1, 5, 1.0)])
 

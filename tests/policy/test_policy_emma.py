@@ -246,6 +246,11 @@ def test_phase_modulation_of_executed_base_command_is_exact():
     np.testing.assert_allclose(cmd[j + 1 :, 14], ref[:, 0] * fps, atol=1e-9)
     # arms hold at navigation steps: the last manipulation target
     np.testing.assert_array_equal(cmd[j:, :14], np.tile(joints[j - 1], (k - j, 1)))
+    # phase_switch="wait": the base stands through step j, then executes the unmodulated commands of the chunk
+    wait = decode_commands(joints[None], nav[None], phases[None], state[None], fps, phase_switch="wait")[0]
+    np.testing.assert_array_equal(wait[: j + 1, 14:], 0.0)
+    np.testing.assert_allclose(wait[j + 1 :, 14:], off[j + 1 :, 14:], atol=1e-9)
+    np.testing.assert_array_equal(wait[:, :14], cmd[:, :14])
     # navigating now: arms hold the current joints
     nav_now = decode_commands(joints[None], nav[None], np.ones((1, k)), state[None], fps)[0]
     np.testing.assert_array_equal(nav_now[:, :14], np.tile(state, (k, 1)))
@@ -327,6 +332,8 @@ def test_backbone_weights_from_local_file_only(tmp_path):
         make_backbone("resnet18", str(tmp_path / "missing.pth"))
     with pytest.raises(ValueError, match="must be a torchvision ResNet"):
         tiny_config(vision_backbone="vit_b_16")
+    with pytest.raises(ValueError, match=r"phase_switch must be one of \('ramp', 'wait'\), got 'hold'"):
+        tiny_config(phase_switch="hold")
 
 
 @pytest.mark.parametrize("modulate", [True, False])

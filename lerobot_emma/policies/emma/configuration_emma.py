@@ -33,6 +33,7 @@ from lerobot.optim import AdamWConfig, CosineDecayWithWarmupSchedulerConfig
 
 from lerobot_emma import schema
 from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
+from lerobot_emma.phase_control import PHASE_SWITCHES
 
 # Observation keys the policy reads (every EMMA dataset and the env provide all of them).
 REQUIRED_INPUTS: tuple[str, ...] = (
@@ -113,6 +114,9 @@ class EmmaConfig(PreTrainedConfig):
         dim_model, n_heads, dim_feedforward, n_layers, dropout: trunk (and stem attention) sizes.
         use_phase_modulation: phase-aware control at inference (paper IV-C); False is the ablation and the
             Mobile-ALOHA-style baseline.
+        phase_switch: how the base leaves a predicted manipulation phase (``phase_control.modulate_navigation``):
+            ``ramp`` (paper IV-C) moves toward the chunk's first navigation waypoint at once, ``wait`` holds still
+            until that waypoint's step and follows the predicted motion from there.
         max_linear_velocity / max_angular_velocity: base command limits (m/s, rad/s), paper Eq. 1.
         *_loss_weight: weight of each head's loss term.
         human_sample_weight / robot_sample_weight: per-source weight of a sample in the loss (LeRobot's
@@ -160,6 +164,7 @@ class EmmaConfig(PreTrainedConfig):
 
     # Inference.
     use_phase_modulation: bool = True
+    phase_switch: str = "ramp"
     max_linear_velocity: float = MAX_LINEAR_VELOCITY
     max_angular_velocity: float = MAX_ANGULAR_VELOCITY
 
@@ -198,6 +203,8 @@ class EmmaConfig(PreTrainedConfig):
                 "temporal_ensemble_coeff re-plans every step: it needs --policy.n_action_steps=1, "
                 f"got {self.n_action_steps}"
             )
+        if self.phase_switch not in PHASE_SWITCHES:
+            raise ValueError(f"phase_switch must be one of {PHASE_SWITCHES}, got {self.phase_switch!r}")
         if self.dim_model % self.n_heads:
             raise ValueError(f"dim_model ({self.dim_model}) must be divisible by n_heads ({self.n_heads})")
         for name in ("n_image_tokens", "n_proprio_tokens", "n_waypoint_tokens", "n_layers", "fps", "waypoint_history"):

@@ -427,6 +427,7 @@ class EmmaPolicy(PreTrainedPolicy):
             batch[RAW_STATE].double().cpu().numpy(),
             fps=self.config.fps,
             use_phase_modulation=self.config.use_phase_modulation,
+            phase_switch=self.config.phase_switch,
         )
         out = torch.from_numpy(commands).to(device=joints.device, dtype=torch.float32)
         self._planned_holds = int(broken.sum())
@@ -510,13 +511,14 @@ def decode_commands(
     state: np.ndarray,
     fps: float,
     use_phase_modulation: bool = True,
+    phase_switch: str = "ramp",
 ) -> np.ndarray:
     """(B, K, 16) commands from metric head outputs: joints (B, K, 14), base poses (B, K, 3), P(nav) (B, K).
 
-    With modulation, the pose chunk goes through ``phase_control.modulate_navigation`` and the arms hold their last
-    pose (the previous step's target, the current joints ``state`` at the first step) wherever
-    ``phase_control.arm_hold_mask`` is set. The base command of step k drives pose k-1 to pose k (pose -1 is the
-    current pose, the origin): v = forward displacement * fps, omega = wrapped heading change * fps.
+    With modulation, the pose chunk goes through ``phase_control.modulate_navigation`` (with ``phase_switch``) and
+    the arms hold their last pose (the previous step's target, the current joints ``state`` at the first step)
+    wherever ``phase_control.arm_hold_mask`` is set. The base command of step k drives pose k-1 to pose k (pose -1
+    is the current pose, the origin): v = forward displacement * fps, omega = wrapped heading change * fps.
     Limits are applied by the caller (:func:`processor_emma.clamp_robot_command`).
     """
     b, k = nav.shape[:2]
@@ -524,7 +526,7 @@ def decode_commands(
     for i in range(b):
         poses, q = nav[i].copy(), joints[i].copy()
         if use_phase_modulation:
-            poses = modulate_navigation(poses, p_nav[i])
+            poses = modulate_navigation(poses, p_nav[i], phase_switch)
             hold = arm_hold_mask(p_nav[i])
             for step in np.flatnonzero(hold):
                 q[step] = q[step - 1] if step > 0 else state[i]
