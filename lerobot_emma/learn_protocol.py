@@ -50,8 +50,18 @@ CHECKPOINT_RULE = (
 # Inference settings each configuration's checkpoints are validated with, besides its own config (the first).
 # EMMA: how its base leaves a manipulation phase (``--policy.phase_switch``). Run 7's EMMA turned its base
 # during the reach: the phase head put navigation late in the chunk and the paper's ramp drove toward it at once.
+# Run 9's EMMA (``wait``) then picked the glass and threw it: the first navigation command jumped from rest to
+# the velocity limits; the acceleration limits are the scripted expert's own (``envs/expert.py``).
 INFERENCE_CANDIDATES: dict[str, tuple[tuple[str, ...], ...]] = {
-    "emma": ((), ("--policy.phase_switch=wait",)),
+    "emma": (
+        (),
+        ("--policy.phase_switch=wait",),
+        (
+            "--policy.phase_switch=wait",
+            "--policy.max_linear_acceleration=1.2",
+            "--policy.max_angular_acceleration=1.2",
+        ),
+    ),
     "control": ((),),
 }
 

@@ -256,6 +256,32 @@ def test_phase_modulation_of_executed_base_command_is_exact():
     np.testing.assert_array_equal(nav_now[:, :14], np.tile(state, (k, 1)))
 
 
+def test_base_acceleration_limit_ramps_the_emitted_command_from_rest(tiny_dataset):
+    root, _ = tiny_dataset
+    policy, pre, _, dataset = make_all(
+        root, tiny_config(n_action_steps=4, max_linear_acceleration=1.2, max_angular_acceleration=0.6)
+    )
+    with torch.no_grad():  # navigation at once, far faster than the limits let the base reach in a few steps
+        policy.model.nav_head[-1].bias.copy_(torch.tensor([40.0, -40.0, 40.0]))
+        policy.model.phase_head[-1].bias.fill_(10.0)
+    batch = pre({k: v for k, v in collate(dataset, [N_FRAMES + 5]).items() if k.startswith("observation.")})
+    policy.reset()
+    chunk = policy.predict_action_chunk(batch)[0, :, 14:]
+    planned = torch.cat([chunk[:4], chunk[:2]])  # re-planned after 4 steps on the same observation
+    assert planned[0].abs().tolist() == pytest.approx([1.6, 1.5])  # a jump from rest to the velocity limits
+    emitted = torch.stack([policy.select_action(batch)[0, 14:] for _ in range(6)])
+    step, expected, previous = torch.tensor([1.2, 0.6]) / 30.0, [], torch.zeros(2)  # a / fps per step
+    for command in planned:
+        previous = previous + (command - previous).clamp(-step, step)
+        expected.append(previous)
+    torch.testing.assert_close(emitted, torch.stack(expected))
+    assert emitted[:, 0].abs().max() < 0.25  # 6 steps from rest: at most 6 * 1.2 / 30 m/s
+    policy.reset()  # a new episode starts from rest again
+    torch.testing.assert_close(policy.select_action(batch)[0, 14:], expected[0])
+    with pytest.raises(ValueError, match="max_angular_acceleration must be positive or None, got 0"):
+        tiny_config(max_angular_acceleration=0.0)
+
+
 def test_emitted_commands_respect_limits_and_reload_identically(tiny_dataset, tmp_path):
     root, _ = tiny_dataset
     config = tiny_config()

@@ -118,6 +118,8 @@ class EmmaConfig(PreTrainedConfig):
             ``ramp`` (paper IV-C) moves toward the chunk's first navigation waypoint at once, ``wait`` holds still
             until that waypoint's step and follows the predicted motion from there.
         max_linear_velocity / max_angular_velocity: base command limits (m/s, rad/s), paper Eq. 1.
+        max_linear_acceleration / max_angular_acceleration: rate limits (m/s^2, rad/s^2) on the emitted base
+            command from one step to the next (from rest at ``reset``); None: no limit.
         *_loss_weight: weight of each head's loss term.
         human_sample_weight / robot_sample_weight: per-source weight of a sample in the loss (LeRobot's
             sampler is fixed; weighting the loss is sampling that source more often, in expectation).
@@ -167,6 +169,8 @@ class EmmaConfig(PreTrainedConfig):
     phase_switch: str = "ramp"
     max_linear_velocity: float = MAX_LINEAR_VELOCITY
     max_angular_velocity: float = MAX_ANGULAR_VELOCITY
+    max_linear_acceleration: float | None = None
+    max_angular_acceleration: float | None = None
 
     # Loss.
     joints_loss_weight: float = 1.0
@@ -222,6 +226,9 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(f"image_size must be >= 32 pixels or None, got {self.image_size}")
         if self.max_linear_velocity <= 0 or self.max_angular_velocity <= 0:
             raise ValueError("max_linear_velocity and max_angular_velocity must be positive")
+        for name in ("max_linear_acceleration", "max_angular_acceleration"):
+            if getattr(self, name) is not None and getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive or None, got {getattr(self, name)}")
         if min(self.human_sample_weight, self.robot_sample_weight) < 0:
             raise ValueError("human_sample_weight and robot_sample_weight must be >= 0")
 

@@ -470,6 +470,20 @@ class EmmaPolicy(PreTrainedPolicy):
         return hold
 
     @torch.no_grad()
+    def _limit_base_acceleration(self, command: Tensor) -> Tensor:
+        """(B, 16) ``command`` with its base (v, omega) moved at most acceleration / fps from the last one emitted."""
+        limits = (self.config.max_linear_acceleration, self.config.max_angular_acceleration)
+        if limits == (None, None):
+            return command
+        last = self._last_command
+        previous = torch.zeros_like(command[:, 14:]) if last is None or last.shape != command.shape else last[:, 14:]
+        out = command.clone()
+        for i, limit in enumerate(limits):
+            if limit is not None:
+                step = limit / self.config.fps
+                out[:, 14 + i] = previous[:, i] + (command[:, 14 + i] - previous[:, i]).clamp(-step, step)
+        return out
+
     def select_action(self, batch: dict[str, Tensor]) -> Tensor:
         """Next 16-D command; re-plans every ``n_action_steps`` steps (every step with temporal ensembling)."""
         self.eval()
@@ -478,7 +492,7 @@ class EmmaPolicy(PreTrainedPolicy):
         elif len(self._action_queue) == 0:
             chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
-        self._last_command = self._action_queue.popleft()
+        self._last_command = self._limit_base_acceleration(self._action_queue.popleft())
         self._held.held += self._planned_holds
         self._held.steps += self._last_command.shape[0]
         return self._last_command
