@@ -605,9 +605,9 @@ def learn_seeds(scale: Scale) -> SeedPlan:
     )
 
 
-def setting_label(eval_flags: tuple[str, ...]) -> str:
-    """A folder-name suffix for an inference setting: '' for the checkpoint's own, e.g. 'phase_switch_wait'."""
-    return "_".join(f.removeprefix("--policy.").replace("=", "_").replace(".", "_") for f in eval_flags)
+def setting_suffix(eval_flags: tuple[str, ...]) -> str:
+    """An evaluation folder's suffix for an inference setting: '' for the checkpoint's own, '_phase_switch_wait', ..."""
+    return "".join("_" + f.removeprefix("--policy.").replace("=", "_").replace(".", "_") for f in eval_flags)
 
 
 def learn_variant(
@@ -632,14 +632,13 @@ def learn_variant(
     validation, scores = {}, []
     for step, checkpoint in checkpoints.items():
         for flags in settings:
-            label = setting_label(flags)
             folder = pipe.evaluate(
-                f"{name}_val/{checkpoint.parent.name}" + (f"_{label}" if label else ""),
+                f"{name}_val/{checkpoint.parent.name}{setting_suffix(flags)}",
                 checkpoint,
                 flags,
                 seed=val.start,
                 episodes=len(val),
-                title=f"validate {name} step {step}{' ' + ' '.join(flags) if flags else ''} with lerobot-eval "
+                title=f"validate {name} step {' '.join((str(step), *flags))} with lerobot-eval "
                 f"(seeds {val.start}..{val[-1]})",
             )
             outcomes = validation[step, flags] = pipe.outcomes(folder, val.start)
@@ -648,14 +647,13 @@ def learn_variant(
             scores.append(CheckpointScore(step, successes, len(reached), float(np.mean(reached)), flags))
     chosen = choose_checkpoint(scores)
     checkpoint = checkpoints[chosen.step]
-    label = setting_label(chosen.eval_flags)
     folder = pipe.evaluate(
-        f"{name}_test/{checkpoint.parent.name}" + (f"_{label}" if label else ""),
+        f"{name}_test/{checkpoint.parent.name}{setting_suffix(chosen.eval_flags)}",
         checkpoint,
         chosen.eval_flags,
         seed=test.start,
         episodes=len(test),
-        title=f"test {name} step {chosen.step}{' ' + ' '.join(chosen.eval_flags) if chosen.eval_flags else ''} "
+        title=f"test {name} step {' '.join((str(chosen.step), *chosen.eval_flags))} "
         f"with lerobot-eval (seeds {test.start}..{test[-1]})",
     )
     videos = sorted((folder / "videos").rglob("*.mp4"))
