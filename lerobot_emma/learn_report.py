@@ -308,12 +308,7 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
             "stages": run.timings,
         },
         "ego_framing": run.ego,
-        "checkpoint": {
-            "path": f"{name}/pretrained_model",
-            "step": reference.chosen.step,
-            "eval_flags": list(reference.chosen.eval_flags),
-            "size_mb": size_mb,
-        },
+        "checkpoint": {"path": f"{name}/pretrained_model", "step": reference.chosen.step, "size_mb": size_mb},
         "figures": sorted(p.name for p in figures.glob("*.png")),
     }
     (results_dir / f"{name}.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -513,14 +508,14 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
     lines += ["", "## Wall time per stage", "", "| stage | minutes |", "|---|---|"]
     lines += [f"| {title} | {seconds / 60:.1f} |" for title, seconds in wall["stages"].items()]
     ckpt, test = summary["checkpoint"], summary["seeds"]["test"]
+    eval_flags = " ".join([*variants[ref]["chosen_eval_flags"], ev["flags"]])  # the chosen setting first
     lines += [
         "",
         "## Evaluate the committed checkpoint",
         "",
         f"`{ckpt['path']}` ({ckpt['size_mb']:.1f} MB) is `{ref}` at step {ckpt['step']}:",
         "",
-        f"    lerobot-eval --policy.path={results_dir / ckpt['path']} {' '.join([*ckpt['eval_flags'], ev['flags']])}"
-        " \\",
+        f"    lerobot-eval --policy.path={results_dir / ckpt['path']} {eval_flags} \\",
         f"      --seed={test['start']} --eval.n_episodes={test['count']} --output_dir=outputs/eval_learn",
     ]
     return lines

@@ -617,7 +617,7 @@ def learn_variant(
     training_data: str,
     extra: tuple[str, ...],
     seeds: SeedPlan,
-    settings: tuple[tuple[str, ...], ...] = ((),),
+    settings: tuple[tuple[str, ...], ...],
 ) -> VariantResult:
     """Train ``name`` on ``dataset`` with ``extra`` flags, validate every checkpoint under every inference setting
     (``lerobot-eval`` flags), test the chosen pair once."""
@@ -737,7 +737,7 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     with ThreadPoolExecutor(max_workers=concurrent) as pool:
         variants = list(
             pool.map(
-                lambda name: learn_variant(pipe, name, *data[name], seeds, INFERENCE_CANDIDATES.get(name, ((),))),
+                lambda name: learn_variant(pipe, name, *data[name], seeds, INFERENCE_CANDIDATES[name]),
                 scale.variants,
             )
         )
