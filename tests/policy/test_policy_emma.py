@@ -159,6 +159,28 @@ def test_zero_gradient_on_other_embodiments_parameters(tiny_dataset):
         assert float(grads["ego_stem.stem.latents"].abs().max()) > 0  # the shared ego stem learns from both
 
 
+def test_shared_transfer_inputs_hide_robot_only_tokens_from_navigation_and_phase(tiny_dataset):
+    root, _ = tiny_dataset
+    robot = list(range(N_FRAMES, N_FRAMES + 4))
+    outputs = {}
+    for transfer in ("all", "shared"):
+        policy, pre, _, dataset = make_all(root, tiny_config(transfer_inputs=transfer))
+        policy.eval()
+        batch = pre(collate(dataset, robot))
+        changed = dict(batch)  # other arm joints and wrist views: what only the robot has
+        changed[schema.OBS_STATE] = batch[schema.OBS_STATE] + 0.5
+        for key in (schema.OBS_IMAGE_WRIST_LEFT, schema.OBS_IMAGE_WRIST_RIGHT):
+            changed[key] = 1.0 - batch[key]
+        with torch.no_grad():
+            outputs[transfer] = (policy.model(batch), policy.model(changed))
+    before, after = outputs["shared"]
+    for head in ("nav", "phase"):
+        torch.testing.assert_close(before[head], after[head])
+    assert float((before["joints"] - after["joints"]).abs().max()) > 1e-3
+    before, after = outputs["all"]  # the paper's layout: every head reads every token
+    assert float((before["phase"] - after["phase"]).abs().max()) > 1e-4
+
+
 def test_padding_of_absent_modalities_does_not_change_the_loss(tiny_dataset):
     root, _ = tiny_dataset
     policy, pre, _, dataset = make_all(root, tiny_config())
@@ -360,6 +382,8 @@ def test_backbone_weights_from_local_file_only(tmp_path):
         tiny_config(vision_backbone="vit_b_16")
     with pytest.raises(ValueError, match=r"phase_switch must be one of \('ramp', 'wait'\), got 'hold'"):
         tiny_config(phase_switch="hold")
+    with pytest.raises(ValueError, match=r"transfer_inputs must be one of \('all', 'shared'\), got 'ego'"):
+        tiny_config(transfer_inputs="ego")
 
 
 @pytest.mark.parametrize("modulate", [True, False])

@@ -35,6 +35,9 @@ from lerobot_emma import schema
 from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
 from lerobot_emma.phase_control import PHASE_SWITCHES
 
+# What the human-trained navigation and phase heads read (``EmmaConfig.transfer_inputs``).
+TRANSFER_INPUTS = ("all", "shared")
+
 # Observation keys the policy reads (every EMMA dataset and the env provide all of them).
 REQUIRED_INPUTS: tuple[str, ...] = (
     *schema.IMAGE_KEYS,
@@ -62,6 +65,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "head_hidden_dim": 128,
         "dropout": 0.0,  # attention dropout forces PyTorch's slow attention path (a third of the update time)
         "n_action_steps": 10,
+        "transfer_inputs": "shared",
         # No random shift (image_shift stays 0): at 64 px the glass's whole 30-cm range spans 8 ego pixels, and a
         # 4-px shift moved its apparent place by up to 15 cm. Step 4000 of the same training with and without it, on
         # validation seeds 5000..5009: never within 17 cm of the glass with it, within 5 cm in 4 and 10 cm in 7 without.
@@ -111,6 +115,10 @@ class EmmaConfig(PreTrainedConfig):
             so that the actions cannot be read off the state alone (the "copycat" failure of behaviour
             cloning); 0 disables it. Never applied at inference.
         n_image_tokens / n_proprio_tokens / n_waypoint_tokens: latent tokens emitted by each stem.
+        transfer_inputs: what the navigation and phase heads (trained on human data only) read: ``all`` (the
+            paper) the trunk's pass over every token, ``shared`` a second pass of the same trunk over the
+            tokens both embodiments have (ego image, waypoint history), so that on the robot they see inputs
+            of the kind they were trained on instead of robot proprioception and wrist tokens they never saw.
         dim_model, n_heads, dim_feedforward, n_layers, dropout: trunk (and stem attention) sizes.
         use_phase_modulation: phase-aware control at inference (paper IV-C); False is the ablation and the
             Mobile-ALOHA-style baseline.
@@ -155,6 +163,7 @@ class EmmaConfig(PreTrainedConfig):
     n_image_tokens: int = 16
     n_proprio_tokens: int = 8
     n_waypoint_tokens: int = 4
+    transfer_inputs: str = "all"
 
     # Trunk.
     dim_model: int = 256
@@ -207,6 +216,8 @@ class EmmaConfig(PreTrainedConfig):
                 "temporal_ensemble_coeff re-plans every step: it needs --policy.n_action_steps=1, "
                 f"got {self.n_action_steps}"
             )
+        if self.transfer_inputs not in TRANSFER_INPUTS:
+            raise ValueError(f"transfer_inputs must be one of {TRANSFER_INPUTS}, got {self.transfer_inputs!r}")
         if self.phase_switch not in PHASE_SWITCHES:
             raise ValueError(f"phase_switch must be one of {PHASE_SWITCHES}, got {self.phase_switch!r}")
         if self.dim_model % self.n_heads:

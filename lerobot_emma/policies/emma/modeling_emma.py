@@ -11,7 +11,9 @@ human proprioception stems run only on their own samples, into the same token sl
 masked out of the trunk's attention (``key_padding_mask``) and invalid vector values are zeroed with their
 validity embedded, so filler never changes a sample's output. The trunk is a stack of pre-norm
 self-attention blocks (decoder-only, no encoder/cross-attention); attention is bidirectional because the
-action tokens come first and must see the observations. Heads read the first M output tokens.
+action tokens come first and must see the observations. Heads read the first M output tokens; with
+``transfer_inputs=shared`` the navigation and phase heads read them from a second pass of the same trunk with
+the wrist and proprioception tokens masked.
 
 Co-training loss per head, masked per sample and step: joints (L1, robot samples), end effectors (L1, human
 samples), navigation (L1, samples with valid base targets: human, mobile robot), phase (BCE, valid phase).
@@ -293,12 +295,21 @@ class EmmaModel(nn.Module):
             hidden = torch.rand(b, device=device) < cfg.proprio_dropout
             ignore[:, proprio_start : proprio_start + cfg.n_proprio_tokens] |= hidden[:, None]
         ignore[:, -cfg.n_waypoint_tokens :] = (wp_valid < 0.5)[:, None]
-        out = self.trunk(torch.cat(tokens, dim=1), src_key_padding_mask=ignore)[:, : cfg.chunk_size]
+        tokens = torch.cat(tokens, dim=1)
+        out = self.trunk(tokens, src_key_padding_mask=ignore)[:, : cfg.chunk_size]
+        transfer = out
+        if cfg.transfer_inputs == "shared":
+            # Navigation and phase learn from human data only: give them the tokens both embodiments have.
+            keep = torch.cat(
+                [torch.arange(start), torch.arange(tokens.shape[1] - cfg.n_waypoint_tokens, tokens.shape[1])]
+            )
+            keep = keep.to(device)
+            transfer = self.trunk(tokens[:, keep], src_key_padding_mask=ignore[:, keep])[:, : cfg.chunk_size]
         return {
             "joints": self.joints_head(out),
             "ee": self.ee_head(out),
-            "nav": self.nav_head(out),
-            "phase": self.phase_head(out)[..., 0],
+            "nav": self.nav_head(transfer),
+            "phase": self.phase_head(transfer)[..., 0],
         }
 
 
