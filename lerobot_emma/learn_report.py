@@ -58,6 +58,9 @@ class VariantResult:
     test: list[dict]  # report.episode_outcomes on the test seeds
     test_held: dict = field(default_factory=dict)  # report.held_commands of the test run
     test_video: Path | None = None  # one lerobot-eval video of the test run
+    # (step, eval flags, outcomes) of this training's other test evaluations found in the work folder: chosen by an
+    # earlier run of the command, before more inference settings were validated; reported, never re-chosen.
+    earlier_tests: list[tuple[int, tuple[str, ...], list[dict]]] = field(default_factory=list)
     open_loop: dict = field(default_factory=dict)  # policies.emma.open_loop errors on the held-out demonstrations
 
 
@@ -290,6 +293,15 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
                 "chosen_step": v.chosen.step,
                 "chosen_eval_flags": list(v.chosen.eval_flags),
                 "open_loop_held_out": v.open_loop,
+                "earlier_tests": [
+                    {
+                        "step": step,
+                        "eval_flags": list(flags),
+                        "stages": stage_success_table([o["stages_reached"] for o in outcomes], names),
+                        "failures_per_stage": failure_counts(outcomes, names),
+                    }
+                    for step, flags, outcomes in v.earlier_tests
+                ],
                 "test": {
                     "stages": tests[v.name],
                     "failures_per_stage": failure_counts(v.test, names),
@@ -373,6 +385,10 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
     for variant, v in variants.items():
         row = v["test"]["stages"][-1]
         lines.append(f"| {variant} | {v['training_data']} | {_chosen(v)} | {_pct(row)} | {_ci(row)} |")
+        for e in v["earlier_tests"]:
+            chosen = _chosen({"chosen_step": e["step"], "chosen_eval_flags": e["eval_flags"]})
+            row = e["stages"][-1]
+            lines.append(f"| {variant} | {v['training_data']} | {chosen} (earlier) | {_pct(row)} | {_ci(row)} |")
     target = summary["target"]
     lines += [
         "",
@@ -381,6 +397,12 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         "each was evaluated there once.",
         "",
     ]
+    if any(v["earlier_tests"] for v in variants.values()):
+        lines += [
+            "_(earlier)_: the same training tested by an earlier run of this command in the same work folder, when "
+            "fewer inference settings were validated; the checkpoint rule now picks the other row.",
+            "",
+        ]
     lines += [
         f"Two-proportion z-test, `{ref}` vs `{c['variant']}`: z = {c['z']:.2f}, p = {c['p_value']:.3g} (its power to "
         f"detect the paper's 82% vs 52% at these trials: {c['power_at_paper_rates']:.2f}); McNemar's exact test on "

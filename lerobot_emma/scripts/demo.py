@@ -658,6 +658,12 @@ def learn_variant(
     )
     videos = sorted((folder / "videos").rglob("*.mp4"))
     logs = [path.read_text() for path in pipe.train_log_paths(name)]
+    earlier = []  # this training's other test evaluations, from earlier runs of the command: reported too
+    for step, path in checkpoints.items():
+        for flags in settings:
+            other = pipe.work / f"eval_{name}_test" / f"{path.parent.name}{setting_suffix(flags)}"
+            if (step, flags) != (chosen.step, chosen.eval_flags) and (other / "eval_info.json").exists():
+                earlier.append((step, flags, pipe.outcomes(other, test.start)))
     return VariantResult(
         name=name,
         training_data=training_data,
@@ -670,6 +676,7 @@ def learn_variant(
         test=pipe.outcomes(folder, test.start),
         test_held=held_commands(folder.with_suffix(".log").read_text()),
         test_video=videos[0] if videos else None,
+        earlier_tests=earlier,
     )
 
 

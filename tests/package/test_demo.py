@@ -7,6 +7,7 @@ lerobot-edit-dataset, the resize tool, lerobot-train, lerobot-eval) in subproces
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 from itertools import combinations
 from pathlib import Path
@@ -186,6 +187,25 @@ def test_learn_protocol_code_path_at_tiny_size(
     assert policy.config.image_size == PRESETS["cpu"]["image_size"]
     assert summary["checkpoint"]["step"] == summary["variants"]["emma"]["chosen_step"]
     assert summary["checkpoint"]["size_mb"] < 50
+    assert all(v["earlier_tests"] == [] for v in summary["variants"].values())
+
+    # A test evaluation of another (step, setting) pair in the work folder, as an earlier run that validated fewer
+    # settings leaves behind: the rerun reuses every stage, keeps its choice and reports that evaluation too.
+    emma = summary["variants"]["emma"]
+    other_step = 3 - emma["chosen_step"]
+    tests = work / "eval_emma_test"
+    chosen_folder = f"{emma['chosen_step']:06d}{demo.setting_suffix(tuple(emma['chosen_eval_flags']))}"
+    other = tests / f"{other_step:06d}{demo.setting_suffix(INFERENCE_CANDIDATES['emma'][-1])}"
+    shutil.copytree(tests / chosen_folder, other)
+    shutil.copy(tests / f"{chosen_folder}.log", other.with_suffix(".log"))
+    run_demo(monkeypatch, f"--out={tmp_path / 'demo'}", *LEARN_TINY, f"--results_dir={results}")
+    again = json.loads((results / "handover_wine_learn.json").read_text())["variants"]["emma"]
+    assert (again["chosen_step"], again["chosen_eval_flags"]) == (emma["chosen_step"], emma["chosen_eval_flags"])
+    [earlier] = again["earlier_tests"]
+    assert (earlier["step"], earlier["eval_flags"]) == (other_step, list(INFERENCE_CANDIDATES["emma"][-1]))
+    assert earlier["stages"] == emma["test"]["stages"]
+    flags = " ".join(INFERENCE_CANDIDATES["emma"][-1])
+    assert f"| emma | {emma['training_data']} | step {other_step} with `{flags}` (earlier) |" in note.read_text()
 
 
 @pytest.mark.parametrize(
