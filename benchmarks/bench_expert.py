@@ -1,10 +1,10 @@
 """Benchmark: success of the scripted ``emma_expert`` on the EMMA tasks (staged, paper Fig. 5 style).
 
-For each task and expert mode (``mobile``: the whole task; ``static``: the arm-only segment in the static layout,
-the static robot demonstrations), the expert runs ``--expert-seeds`` seeded episodes (physics only, cameras off)
-and the table reports full-task success and the cumulative success per subtask stage. Baseline measured in the same
-process on the same seeds: the robot holding its ready pose (zero command change), which must score 0 %:
-it shows that success is detected from the scene, not granted.
+For each task and expert mode (``mobile``: the whole task; ``static``: the arm-only segments of the static layouts,
+the static robot demonstrations, each segment's stages counted apart), the expert runs ``--expert-seeds`` seeded
+episodes (physics only, cameras off) and the table reports full-task success and the cumulative success per subtask
+stage. Baseline measured in the same process on the same seeds: the robot holding its ready pose (zero command
+change), which must score 0 %: it shows that success is detected from the scene, not granted.
 
 Target from the issues: the expert succeeds on >= 90 % of 50 seeds of every task and mode. PASS/MISS is
 printed; the benchmark never fails on it.
@@ -55,7 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run_episodes(task: str, seeds: range, policy: str, quiet: bool = False, mode: str = "mobile") -> dict:
     """Run episodes with the expert (``policy='expert'``) or the hold-still baseline; aggregate stages."""
     env = EmmaEnv(task, static=mode == "static", render_cameras=False)
-    reached, failures, steps, wall = [], {}, [], []
+    reached: dict[tuple[str, ...], list[int]] = {}  # stage names (a static segment's own) -> stages reached
+    successes, failures, steps, wall = [], {}, [], []
     hold = np.concatenate([READY_JOINTS, [0.0, 0.0]])
     max_steps = int(env.task_def.episode_seconds * env.fps)
     for seed in tqdm(seeds, desc=f"{task} {mode} {policy}", disable=quiet, leave=False):
@@ -71,21 +72,24 @@ def run_episodes(task: str, seeds: range, policy: str, quiet: bool = False, mode
                 break
         steps.append(n_steps)
         wall.append(time.perf_counter() - t0)
-        reached.append(info["stages_reached"])
+        reached.setdefault(tuple(info["stage_names"]), []).append(info["stages_reached"])
+        successes.append(info["is_success"])
         if info["failure"]:
             failures[info["failure"]] = failures.get(info["failure"], 0) + 1
         elif not info["is_success"]:
             failures["timeout"] = failures.get("timeout", 0) + 1
     env.close()
-    stages = env.task_def.stages
-    reached_arr = np.array(reached)
-    cumulative = [100.0 * float(np.mean(reached_arr > i)) for i in range(len(stages))]
+    groups = []
+    for stages, counts in reached.items():
+        cumulative = [100.0 * float(np.mean(np.array(counts) > i)) for i in range(len(stages))]
+        stage_text = ", ".join(f"{s} {c:.0f}" for s, c in zip(stages, cumulative, strict=True))
+        groups.append(stage_text if len(reached) == 1 else f"[{len(counts)} seeds] {stage_text}")
     return {
         "task": task,
         "policy": policy,
         "seeds": len(seeds),
-        "success": float(np.mean(reached_arr == len(stages))),
-        "stages": ", ".join(f"{s} {c:.0f}" for s, c in zip(stages, cumulative, strict=True)),
+        "success": float(np.mean(successes)),
+        "stages": "; ".join(groups),
         "failures": ", ".join(f"{k} {v}" for k, v in sorted(failures.items())) or "-",
         "sim_s": float(np.mean(steps)) / env.fps,
         "wall_s": float(np.mean(wall)),

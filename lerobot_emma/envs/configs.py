@@ -66,7 +66,7 @@ class EmmaEnvConfig(EnvConfig):
     fps: int = schema.FPS
     episode_length: int | None = None  # control steps; default: the task's 2-minute limit
     image_size: int = schema.IMAGE_SHAPE[0]
-    static: bool = False  # the arm-only layout (person within reach, base still)
+    static: bool = False  # the task's arm-only segments, one per seed (base still)
     render_mode: str = "rgb_array"
     features: dict[str, PolicyFeature] = field(default_factory=_default_features)
     features_map: dict[str, str] = field(default_factory=_default_features_map)

@@ -144,8 +144,8 @@ class EmmaEnv(gym.Env):
         apply_layout(m, d, self._layout)
         mujoco.mj_forward(m, d)
         self.status = self.task_def.reset(self.sim)
-        # Let objects settle on the tables under the servos' hold (not recorded).
-        hold = np.concatenate([READY_JOINTS, [0.0, 0.0]])
+        # The task's start state, then objects settle under the servos' hold (not recorded).
+        hold = np.concatenate([self.task_def.arrange(self.sim), [0.0, 0.0]])
         for _ in range(5):
             self.sim.apply(hold)
         self.sim.time_step = 0

@@ -6,10 +6,11 @@ and base (v, omega). Objects are grasped by finger contact and friction only.
 
 Modes
     ``mobile``  the whole task, navigation included (Mobile ALOHA-style whole-task data).
-    ``static``  the arm-only segments with the base still (static robot manipulation data). With the task's
-                ``static`` layout (``Task(static=True)``) the person stands within reach, so a static
-                handover is a complete episode; table_service's static script stops after its first
-                segment (utensils picked and held); push_chair has none (mobile only).
+    ``static``  the arm-only segments with the base still (static robot manipulation data), in the task's
+                ``static`` layouts (``Task(static=True)``): handover_wine's pick (up to the carry pose) or
+                handover (from it, with the person where a mobile approach leaves them); table_service's
+                static script stops after its first segment (utensils picked and held); push_chair has none
+                (mobile only).
 
 Each script is a Python generator of commands; :meth:`ScriptedExpert.act` returns the next one (and holds
 the last targets, base still, once the script is over).
@@ -24,30 +25,29 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from lerobot_emma.envs import scene
-from lerobot_emma.envs.ik import ArmIK, rot_y, rot_z
+from lerobot_emma.envs.ik import GRASP_DEPTH, SIDE_GRASP, default_arm_ik, rot_y, rot_z
 from lerobot_emma.envs.sim import READY_ARM, EmmaSimulation
-from lerobot_emma.envs.tasks import HANDOVER_RADIUS, TUCK_GAP, HandoverWine, PushChair, TableService, Task
+from lerobot_emma.envs.tasks import (
+    CARRY_EE,
+    HANDOVER_PRESENT,
+    HANDOVER_RADIUS,
+    TUCK_GAP,
+    HandoverWine,
+    PushChair,
+    TableService,
+    Task,
+)
 
 __all__ = ["EXPERT_MODES", "ScriptedExpert"]
 
 EXPERT_MODES = ("mobile", "static")
-SIDE_GRASP = np.diag([1.0, -1.0, -1.0])  # ee x forward (approach), fingers closing along base y, horizontal
 GRASP_PITCH = math.radians(55.0)  # pitch of the table-top grasps
-GRASP_DEPTH = 0.015  # m the gripper reaches past a grasp point: the object sits mid-pad (ee is near the tips)
 EE_SPEED = 0.3  # m/s of Cartesian arm moves
 JOINT_SPEED = 0.6  # rad/s: the largest joint change of a move sets its duration too (servos lag faster moves)
 V_MAX, OMEGA_MAX, ACCEL, ALPHA = 0.9, 0.7, 1.2, 1.2  # expert's navigation limits (m/s, rad/s, m/s^2, rad/s^2)
 CHAIR_GRASP_DEPTH = 0.003  # m the gripper reaches past a push post: the gripper housing stops a deeper post
 CHAIR_HOLD_X = 0.62  # base-frame x of the chair's push posts while the robot holds them
 HANDOVER_WAYPOINT = (0.0, -1.0)  # clear of the table, on the way to the person area
-_IK: list[ArmIK] = []
-
-
-def _ik() -> ArmIK:
-    """One mink IK solver per process (the simulated robot uses the default rig)."""
-    if not _IK:
-        _IK.append(ArmIK())
-    return _IK[0]
 
 
 def _wrap(a: float) -> float:
@@ -61,7 +61,7 @@ class ScriptedExpert:
         if mode not in EXPERT_MODES:
             raise ValueError(f"expert mode must be one of {EXPERT_MODES}, got {mode!r}")
         self.task, self.sim, self.mode = task, sim, mode
-        self.ik = _ik()
+        self.ik = default_arm_ik()
         self.reset()
 
     def reset(self) -> None:
@@ -195,27 +195,18 @@ class ScriptedExpert:
     # ---------------------------------------------------------------- handover_wine
     def _handover(self) -> Iterator[np.ndarray]:
         task: HandoverWine = self.task  # type: ignore[assignment]
+        # The arm nearer the stem; static segments use the right arm (the handover segment starts with it holding).
         stem = self.to_base(self.sim.data.site("wine_glass_grasp").xpos)
-        # The arm nearer the stem; in the static layout the person stands within the right arm's reach only.
         side = "left" if stem[1] > 0.02 and self.mode == "mobile" else "right"
         sy = 1.0 if side == "left" else -1.0
-        mount = np.array(self.ik.rig.left_mount.pos if side == "left" else self.ik.rig.right_mount.pos)
-        yaw = math.atan2(stem[1] - mount[1], stem[0] - mount[0])
-        rot = rot_z(yaw) @ SIDE_GRASP
-        approach = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        grasp = stem + GRASP_DEPTH * approach  # the stem sits mid-pad, not at the fingertips
-        yield from self.grip(side, 1.0, 3)
-        yield from self.arm_to(side, grasp - 0.12 * approach + [0, 0, 0.03], rot)
-        yield from self.arm_to(side, grasp - 0.12 * approach, rot, speed=0.2)
-        yield from self.arm_to(side, grasp, rot, speed=0.12)
-        yield from self.grip(side, 0.0, 12)
-        yield from self.hold(6)
-        yield from self.arm_to(side, grasp + [0, 0, 0.12], rot, speed=0.15)
-        carry = np.array([0.42, sy * 0.2, stem[2] + 0.12])
-        yield from self.arm_to(side, carry, SIDE_GRASP, speed=0.15)
+        if task.segment != "handover":
+            yield from self._pick_glass(side, stem)
+        if task.segment == "pick":
+            yield from self.hold(15)
+            return
         bowl_above_ee = scene.GLASS_STEM_TOP + scene.GLASS_BOWL[1] - scene.GLASS_GRASP_HEIGHT
         if self.mode == "mobile":
-            present = np.array([0.6, sy * 0.1])
+            present = np.array([HANDOVER_PRESENT[0], sy * HANDOVER_PRESENT[1]])
             hand = self.sim.data.site("person_right_hand_grasp").xpos.copy()
             waypoint = np.array(HANDOVER_WAYPOINT)
             person_x = self.sim.data.body("person").xmat.reshape(3, 3)[:2, 0]
@@ -248,6 +239,24 @@ class ScriptedExpert:
         yield from self.arm_to(side, retreat, back[:3, :3], speed=0.15)
         yield from self.arm_joints_to(side, READY_ARM, 30)
         yield from self.hold(15)
+
+    def _pick_glass(self, side: str, stem: np.ndarray) -> Iterator[np.ndarray]:
+        """Side grasp of the stem (base-frame grasp point ``stem``), lift, and the carry pose (:data:`CARRY_EE`)."""
+        sy = 1.0 if side == "left" else -1.0
+        mount = np.array(self.ik.rig.left_mount.pos if side == "left" else self.ik.rig.right_mount.pos)
+        yaw = math.atan2(stem[1] - mount[1], stem[0] - mount[0])
+        rot = rot_z(yaw) @ SIDE_GRASP
+        approach = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        grasp = stem + GRASP_DEPTH * approach  # the stem sits mid-pad, not at the fingertips
+        yield from self.grip(side, 1.0, 3)
+        yield from self.arm_to(side, grasp - 0.12 * approach + [0, 0, 0.03], rot)
+        yield from self.arm_to(side, grasp - 0.12 * approach, rot, speed=0.2)
+        yield from self.arm_to(side, grasp, rot, speed=0.12)
+        yield from self.grip(side, 0.0, 12)
+        yield from self.hold(6)
+        yield from self.arm_to(side, grasp + [0, 0, 0.12], rot, speed=0.15)
+        carry = np.array([CARRY_EE[0], sy * CARRY_EE[1], stem[2] + CARRY_EE[2]])
+        yield from self.arm_to(side, carry, SIDE_GRASP, speed=0.15)
 
     def _table_clearance(self, goal: tuple[float, float], heading: float, back: float) -> float:
         """Distance from the base centre, ``back`` metres behind ``goal``, to the nearest table top."""

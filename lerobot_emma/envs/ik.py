@@ -16,7 +16,11 @@ from lerobot_emma.embodiment import rig as rig_lib
 from lerobot_emma.embodiment import viperx as vx
 from lerobot_emma.envs import mjcf
 
-__all__ = ["ArmIK", "rot_x", "rot_y", "rot_z"]
+__all__ = ["GRASP_DEPTH", "SIDE_GRASP", "ArmIK", "default_arm_ik", "rot_x", "rot_y", "rot_z"]
+
+SIDE_GRASP = np.diag([1.0, -1.0, -1.0])  # ee x forward (approach), fingers closing along base y, horizontal
+GRASP_DEPTH = 0.015  # m the gripper reaches past a grasp point: the object sits mid-pad (ee is near the tips)
+_IK: list[ArmIK] = []
 
 
 def rot_x(a: float) -> np.ndarray:
@@ -92,3 +96,10 @@ class ArmIK:
         """4x4 pose of ``ee_gripper_link`` in the robot base frame (table FK + mount)."""
         mount = self.rig.left_mount if side == "left" else self.rig.right_mount
         return rig_lib.mount_transform(mount) @ vx.forward_kinematics(q)
+
+
+def default_arm_ik() -> ArmIK:
+    """One mink IK solver per process for the default rig (the simulated robot's)."""
+    if not _IK:
+        _IK.append(ArmIK())
+    return _IK[0]

@@ -13,6 +13,10 @@ kept, which is what the cumulative success curves of Fig. 5 count):
 
 The person takes the glass (weld ``person_takes_glass``) only when the robot presents it with the bowl
 within :data:`HANDOVER_RADIUS` of the ``person_right_hand_grasp`` site: opening the gripper elsewhere drops it.
+
+A task's ``static`` layouts are its arm-only segments, for static robot demonstrations (the base never moves):
+each seed is one segment, in the scene and at the robot pose where the mobile task performs it, so static data
+shows the arms exactly the situations a mobile episode meets (handover_wine: :data:`HANDOVER_SEGMENTS`).
 """
 
 from __future__ import annotations
@@ -24,10 +28,14 @@ import mujoco
 import numpy as np
 
 from lerobot_emma.envs import scene
-from lerobot_emma.envs.sim import EmmaSimulation, _subtree_bodies
+from lerobot_emma.envs.ik import GRASP_DEPTH, SIDE_GRASP, default_arm_ik
+from lerobot_emma.envs.sim import READY_JOINTS, EmmaSimulation, _subtree_bodies
 
 __all__ = [
+    "CARRY_EE",
+    "HANDOVER_PRESENT",
     "HANDOVER_RADIUS",
+    "HANDOVER_SEGMENTS",
     "PERSON_SAFE_DISTANCE",
     "TASKS",
     "HandoverWine",
@@ -42,6 +50,14 @@ PERSON_SAFE_DISTANCE = 0.3  # person axis to the chassis footprint (m); the tors
 LIFT_HEIGHT = 0.04  # an object counts as picked when held this far above its start
 DROP_GRACE_STEPS = 6  # an object may be out of both pads this many steps before it counts as dropped
 TIP_COS = math.cos(math.radians(35))
+# handover_wine geometry in the robot base frame, (x, |y|, ...) mirrored to the arm's side.
+CARRY_EE = (0.42, 0.2, 0.12)  # gripper while carrying the glass: x, |y|, height above the stem's grasp on the table
+HANDOVER_PRESENT = (0.6, 0.1)  # where the glass is presented to the person's hand (x, |y|)
+# handover_wine's static segments: ``pick`` the glass at the table up to the carry pose (the person away in their
+# area, as in the mobile task), or ``handover``: the right gripper holds the glass at the carry pose and the robot
+# stands where a mobile approach ends, facing the person (robot pose sampled around it).
+HANDOVER_SEGMENTS = ("pick", "handover")
+HANDOVER_STANCE_NOISE = (0.08, 0.08, 0.15)  # uniform half ranges of the handover segment's robot pose (m, m, rad)
 
 
 @dataclass
@@ -84,6 +100,10 @@ class Task:
 
     def sample_layout(self, rng: np.random.Generator) -> scene.SceneLayout:
         raise NotImplementedError
+
+    def arrange(self, sim: EmmaSimulation) -> np.ndarray:
+        """Set up the episode's start state after the layout is applied; returns the 14 joint targets to hold."""
+        return READY_JOINTS.copy()
 
     # --------------------------------------------------------------- episode
     def reset(self, sim: EmmaSimulation) -> TaskStatus:
@@ -164,7 +184,12 @@ def _body_geoms(model: mujoco.MjModel, body: str) -> set[int]:
 
 
 class HandoverWine(Task):
-    """Pick the glass from the mat, turn, navigate to the person, hand it to their right hand."""
+    """Pick the glass from the mat, turn, navigate to the person, hand it to their right hand.
+
+    Static layouts (:data:`HANDOVER_SEGMENTS`, one per seed, drawn from its RNG): ``pick`` has stages
+    ``pick_glass`` and ``carry_glass`` (held close to the body, :meth:`carried`); ``handover`` starts with
+    ``pick_glass`` and ``reach_person`` reached and the glass in the right gripper (:meth:`arrange`).
+    """
 
     name = "handover_wine"
     description = "Pick up the wine glass and hand it to the person's right hand."
@@ -172,25 +197,79 @@ class HandoverWine(Task):
     objects = ("wine_glass",)
     layout_tables = ("table",)
     person_area = ((-2.6, 0.4), (-4.9, -1.9))  # x range, y range: 3 m x 3 m to the robot's right
+    segment: str | None = None  # the static layout's segment of this episode; None: the whole task
 
     def sample_layout(self, rng: np.random.Generator) -> scene.SceneLayout:
         gx, gy = 0.78 + rng.uniform(-0.05, 0.05), rng.uniform(-0.15, 0.15)
-        if self.static:
-            # Arm-only segment: the person stands at the table's corner, within the right arm's reach.
-            px, py = rng.uniform(0.45, 0.6), rng.uniform(-0.9, -0.8)
-            yaw = math.atan2(0.0 - py, 0.3 - px) + rng.uniform(-0.15, 0.15)
-        else:
-            (x0, x1), (y0, y1) = self.person_area
-            px, py = rng.uniform(x0, x1), rng.uniform(y0, y1)
-            # The person faces roughly toward the table area the robot comes from.
-            yaw = math.atan2(-0.3 - py, -0.2 - px) + rng.uniform(-0.4, 0.4)
+        (x0, x1), (y0, y1) = self.person_area
+        px, py = rng.uniform(x0, x1), rng.uniform(y0, y1)
+        # The person faces roughly toward the table area the robot comes from.
+        yaw = math.atan2(-0.3 - py, -0.2 - px) + rng.uniform(-0.4, 0.4)
+        robot = (0.0, 0.0, 0.0)
+        self.segment = HANDOVER_SEGMENTS[int(rng.integers(len(HANDOVER_SEGMENTS)))] if self.static else None
+        if self.segment == "handover":
+            robot = self._handover_stance(rng, (px, py, yaw))
         return scene.SceneLayout(
             tables={"table": (1.0, 0.0)},
             mats={"mat": (0.78, 0.0)},
             objects={"wine_glass": (gx, gy, 0.0)},
             person=(px, py, yaw),
-            robot=(0.0, 0.0, 0.0),
+            robot=robot,
         )
+
+    @staticmethod
+    def _handover_stance(rng: np.random.Generator, person: tuple[float, float, float]) -> tuple[float, float, float]:
+        """A robot pose facing the person with :data:`HANDOVER_PRESENT` (right arm) near their hand's grasp site,
+        as the mobile expert stops, perturbed by :data:`HANDOVER_STANCE_NOISE` and clear of the table."""
+        palm, _ = scene.person_hand_pose(person)
+        c, s = math.cos(person[2]), math.sin(person[2])
+        hand = palm[:2] + scene.PERSON_GRASP_AHEAD * np.array([c, s])
+        heading = person[2] + math.pi
+        present = np.array([HANDOVER_PRESENT[0], -HANDOVER_PRESENT[1]])
+        for _ in range(100):
+            th = heading + rng.uniform(-1, 1) * HANDOVER_STANCE_NOISE[2]
+            c, s = math.cos(th), math.sin(th)
+            xy = hand - np.array([c * present[0] - s * present[1], s * present[0] + c * present[1]])
+            xy = xy + rng.uniform(-1, 1, 2) * np.array(HANDOVER_STANCE_NOISE[:2])
+            gap = np.maximum(np.abs(xy - (1.0, 0.0)) - np.array(scene.TABLE_HALF), 0.0)
+            if np.linalg.norm(gap) > 0.5:  # the chassis' half diagonal plus a margin from the table top
+                return float(xy[0]), float(xy[1]), float(th)
+        raise RuntimeError(f"no handover stance clear of the table for the person at {person}")
+
+    def arrange(self, sim: EmmaSimulation) -> np.ndarray:
+        """Handover segment: the right gripper closes on the glass's stem at :data:`CARRY_EE` (the glass weightless
+        until both pads hold it), the left arm at ready."""
+        joints = READY_JOINTS.copy()
+        if self.segment != "handover":
+            return joints
+        m, d = sim.model, sim.data
+        ee = np.array([CARRY_EE[0], -CARRY_EE[1], scene.TABLE_HEIGHT + scene.GLASS_GRASP_HEIGHT + CARRY_EE[2]])
+        q, err = default_arm_ik().solve("right", ee, SIDE_GRASP, joints[7:13], iters=200)
+        if err > 2e-3:
+            raise RuntimeError(f"handover start: IK of the carry pose missed by {err:.4f} m")
+        joints[7:13], joints[13] = q, 1.0
+        sim.set_joints(joints)
+        x, y, th = sim.base_pose()
+        c, s = math.cos(th), math.sin(th)
+        stem = ee - (GRASP_DEPTH, 0.0, scene.GLASS_GRASP_HEIGHT)  # the glass body's origin is its foot
+        joint = m.joint("wine_glass_joint")
+        qpos, dof = joint.qposadr[0], joint.dofadr[0]
+        d.qpos[qpos : qpos + 3] = (x + c * stem[0] - s * stem[1], y + s * stem[0] + c * stem[1], stem[2])
+        d.qpos[qpos + 3 : qpos + 7] = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+        d.qvel[dof : dof + 6] = 0.0
+        mujoco.mj_forward(m, d)
+        glass = m.body("wine_glass").id
+        joints[13] = 0.0
+        hold = np.concatenate([joints, [0.0, 0.0]])
+        m.body_gravcomp[glass] = 1.0
+        try:
+            for _ in range(15):
+                sim.apply(hold)
+        finally:
+            m.body_gravcomp[glass] = 0.0
+        if not all(sim.pad_contact("right", self._obj_geoms["wine_glass"])):
+            raise RuntimeError("handover start: the right gripper did not close on the glass")
+        return joints
 
     def reset(self, sim: EmmaSimulation) -> TaskStatus:
         st = super().reset(sim)
@@ -201,7 +280,22 @@ class HandoverWine(Task):
         self._bowl_site = m.site("wine_glass_bowl").id
         self._taken = False
         sim.data.eq_active[self._weld] = 0
+        if self.segment == "pick":
+            st = self.status = TaskStatus(("pick_glass", "carry_glass"))
+        elif self.segment == "handover":
+            st.reached = 2
+            self._carried["wine_glass"] = 0
         return st
+
+    def carried(self) -> bool:
+        """The glass held upright close to the body: within 0.12 m of the carry pose's height and x."""
+        held = self.held("wine_glass") is not None
+        x, y, th = self.sim.base_pose()
+        g = self.obj_pos("wine_glass") + (0.0, 0.0, scene.GLASS_GRASP_HEIGHT)
+        c, s = math.cos(th), math.sin(th)
+        gx = c * (g[0] - x) + s * (g[1] - y)
+        carry_z = scene.TABLE_HEIGHT + scene.GLASS_GRASP_HEIGHT + CARRY_EE[2]
+        return held and self.obj_upright("wine_glass") and abs(gx - CARRY_EE[0]) < 0.12 and abs(g[2] - carry_z) < 0.12
 
     def hand_grasp_pos(self) -> np.ndarray:
         return self.sim.data.site_xpos[self._grasp_site].copy()
@@ -251,6 +345,10 @@ class HandoverWine(Task):
             return
         if st.reached == 0 and self._picked("wine_glass"):
             st.reached = 1
+        if self.segment == "pick":
+            if st.reached == 1 and self.carried():
+                st.reached = 2
+            return
         if st.reached == 1 and held is not None and near < 0.3:
             st.reached = 2
         if st.reached == 2 and self._taken and held is None:

@@ -76,10 +76,13 @@ def test_mobile_expert_pushes_the_chair_in(seed: int) -> None:
 
 def test_static_expert_keeps_the_base_still() -> None:
     env = EmmaEnv("handover_wine", static=True, render_cameras=False)
-    for seed in (0, 1):
+    segments = []
+    for seed in (1000, 1004):  # handover_wine's two static segments: pick, handover
         info, bases, _ = _episode(env, seed, "static")
+        segments.append(env.task_def.segment)
         assert info["is_success"], info
         assert np.abs(bases - bases[0]).max() < 1e-9
+    assert segments == ["pick", "handover"]
     env.close()
     env = EmmaEnv("table_service", static=True, render_cameras=False)
     info, bases, _ = _episode(env, 0, "static")  # its arm-only segment: the utensils picked and held
@@ -88,14 +91,15 @@ def test_static_expert_keeps_the_base_still() -> None:
     env.close()
 
 
-def test_static_expert_hands_over_with_the_right_arm_when_the_glass_is_left() -> None:
-    """The static layout's person stands within the right arm's reach only: a glass left of the centre line
-    (seed 1005: 0.13 m) is still picked and handed over with the right arm, the left arm stays at ready."""
+def test_static_expert_picks_with_the_right_arm_when_the_glass_is_left() -> None:
+    """Static segments use the right arm (the handover segment starts with it holding the glass): a glass left of
+    the centre line (seed 1005: 0.13 m) is still picked and carried with the right arm, the left arm at ready."""
     env = EmmaEnv("handover_wine", static=True, render_cameras=False)
     env.reset(seed=1005)
+    assert env.task_def.segment == "pick"
     assert ScriptedExpert(env.task_def, env.sim, "static").to_base(env.sim.data.site("wine_glass_grasp").xpos)[1] > 0.1
     info, _, _ = _episode(env, 1005, "static")
-    assert info["is_success"], info
+    assert info["is_success"] and env.task_def.held("wine_glass") == "right", info
     np.testing.assert_allclose(env.sim.joints()[:6], READY_ARM, atol=0.02)
     env.close()
 

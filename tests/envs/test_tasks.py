@@ -13,7 +13,8 @@ import pytest
 
 from lerobot_emma.envs.env import EmmaEnv
 from lerobot_emma.envs.expert import ScriptedExpert
-from lerobot_emma.envs.tasks import HANDOVER_RADIUS, make_task
+from lerobot_emma.envs.sim import READY_ARM
+from lerobot_emma.envs.tasks import CARRY_EE, HANDOVER_PRESENT, HANDOVER_RADIUS, HANDOVER_STANCE_NOISE, make_task
 
 
 def _run_expert_until(env: EmmaEnv, expert: ScriptedExpert, reached: int, limit: int = 3000) -> dict:
@@ -97,6 +98,56 @@ def test_table_service_glass_disturbed_and_dropped_utensils(hold_command: np.nda
         _run_expert_until(env, expert, 1)  # utensils picked
         info = _open_grippers_and_wait(env, expert)
         assert info["failure"] == "dropped" and info["stage"] == "place_utensils"
+    finally:
+        env.close()
+
+
+# The static layouts' segments of these seeds (drawn from the seed's RNG).
+PICK_SEED, HANDOVER_SEED = 1000, 1004
+
+
+def test_static_handover_segment_starts_where_a_mobile_approach_ends() -> None:
+    """The right gripper holds the glass at the carry pose; the robot faces the person with the hand's grasp site
+    where the mobile expert presents the glass (within the stance noise); holding still keeps it, opening drops it."""
+    env = EmmaEnv("handover_wine", static=True, render_cameras=False)
+    try:
+        env.reset(seed=HANDOVER_SEED)
+        task = env.task_def
+        assert task.segment == "handover" and task.status.reached == 2 and task.status.stage == "handover"
+        assert task.held("wine_glass") == "right" and task.obj_upright("wine_glass")
+        np.testing.assert_allclose(env.sim.joints()[:6], READY_ARM, atol=0.02)  # the left arm at ready
+        expert = ScriptedExpert(task, env.sim, "static")
+        hand = expert.to_base(task.hand_grasp_pos())
+        offset = hand[:2] - (HANDOVER_PRESENT[0], -HANDOVER_PRESENT[1])
+        assert np.linalg.norm(offset) <= np.linalg.norm(HANDOVER_STANCE_NOISE[:2]) + 1e-3
+        facing = (env.sim.base_pose()[2] - env._layout.person[2]) % (2 * np.pi) - np.pi  # 0: face to face
+        assert abs(facing) <= HANDOVER_STANCE_NOISE[2] + 1e-9
+        bowl = expert.to_base(task.bowl_pos())
+        assert abs(bowl[0] - CARRY_EE[0]) < 0.03 and abs(bowl[1] + CARRY_EE[1]) < 0.03
+        hold = np.concatenate([env.sim.joints(), [0.0, 0.0]])
+        for _ in range(30):
+            _, _, terminated, _, info = env.step(hold)
+        assert not terminated and task.held("wine_glass") == "right", info
+        info = _open_grippers_and_wait(env, expert)
+        assert info["failure"] == "dropped" and info["stage"] == "handover"
+    finally:
+        env.close()
+
+
+def test_static_pick_segment_completes_only_when_the_glass_is_carried() -> None:
+    env = EmmaEnv("handover_wine", static=True, render_cameras=False)
+    try:
+        env.reset(seed=PICK_SEED)
+        task = env.task_def
+        assert task.segment == "pick" and task.status.stages == ("pick_glass", "carry_glass")
+        assert env._layout.robot == (0.0, 0.0, 0.0) and task.held("wine_glass") is None
+        expert = ScriptedExpert(task, env.sim, "static")
+        info = _run_expert_until(env, expert, 1)  # lifted above the mat: not yet carried
+        assert not info["is_success"] and not task.carried()
+        info = _run_expert_until(env, expert, 2)
+        assert info["is_success"] and task.carried()
+        info = _open_grippers_and_wait(env, expert)  # a finished segment stays finished
+        assert info["is_success"] and not info["failure"]
     finally:
         env.close()
 

@@ -26,7 +26,9 @@ from lerobot_emma.robots.emma.config_emma import EmmaRobotConfig
 from lerobot_emma.robots.emma_sim import EmmaSimConfig
 from lerobot_emma.teleoperators.emma_expert import EmmaExpertConfig
 
-SEED = 1  # lerobot-record's episode 0; the sim recorder's episode 1 (first seed 0)
+# lerobot-record's episode 0; the sim recorder's episode 1 (first seed 3). Seeds 3 and 4 are static pick segments,
+# which last longer than EPISODE_S (a handover segment can end in under a second).
+SEED = 4
 EPISODE_S = 2
 
 
@@ -109,7 +111,7 @@ def assert_same_recording(ds: LeRobotDataset, ref: LeRobotDataset) -> None:
     assert ds.meta.info.codebase_version == ref.meta.info.codebase_version
     assert ds.num_episodes == 2 and ds.num_frames == 2 * episode_frames(EPISODE_S, 30)
 
-    got, want = episode(ds, SEED), episode(ref, 0)
+    got, want = episode(ds, 1), episode(ref, 0)
     n = len(want["frame_index"])  # lerobot-record drops frames when a control period overruns
     assert n >= 0.8 * episode_frames(EPISODE_S, 30) and len(got["frame_index"]) == episode_frames(EPISODE_S, 30)
     for key in ("observation.state", "action", "timestamp", "frame_index"):
@@ -157,7 +159,7 @@ def test_stop_after_done_ends_each_episode_that_long_after_its_task_is_done(tmp_
     from lerobot_emma.envs.env import EmmaEnv
     from lerobot_emma.envs.expert import ScriptedExpert
 
-    seed = 1001  # the static expert completes this handover
+    seed = 1001  # the static expert completes this pick segment (2 stages)
     env = EmmaEnv("handover_wine", static=True, image_size=32, render_cameras=False)
     env.reset(seed=seed)
     expert = ScriptedExpert(env.task_def, env.sim, "static")
@@ -175,7 +177,7 @@ def test_stop_after_done_ends_each_episode_that_long_after_its_task_is_done(tmp_
     flags += [f"--robot.calibration_dir={tmp_path / 'calibration'}", "--num_workers=1", "--stop_after_done_s=0.2"]
     cfg = draccus.parse(SimRecordConfig, args=flags)
     summary = record_sim(cfg)
-    outcome = {"episode_index": 0, "seed": seed, "success": True, "stages_reached": 3, "failure": ""}
+    outcome = {"episode_index": 0, "seed": seed, "success": True, "stages_reached": 2, "failure": ""}
     assert summary.frames == expected and read_outcomes(root) == [outcome | {"frames": expected}]
     ds = LeRobotDataset("local/emma_sim_record_test", root=root)
     assert ds.num_frames == expected

@@ -25,7 +25,7 @@ class EmmaSimConfig(RobotConfig):
     """
 
     task: str = "handover_wine"  # handover_wine | handover_wine_scene_gen | table_service | push_chair
-    static: bool = False  # the arm-only layout (person within reach)
+    static: bool = False  # the task's arm-only segments, one per seed (base still)
     seed: int = 0  # episode k uses seed + k
     image_size: int = schema.IMAGE_SHAPE[0]
     fps: int = schema.FPS
