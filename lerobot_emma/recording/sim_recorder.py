@@ -22,7 +22,8 @@ staging folder beside ``dataset.root`` (the converters' convention, :mod:`lerobo
 is renamed into place only once complete.
 
 How each episode ended (success, or its failure reason: the task's ``collision`` / ``dropped`` / ... or ``timeout``
-when the episode time ran out first) and how many frames it has is written to ``meta/episode_outcomes.json``
+when the episode time ran out first), how many frames it has and on which its task was done is written to
+``meta/episode_outcomes.json``
 (:data:`OUTCOMES_FILE`), so that a pipeline can keep only the successful demonstrations
 (``lerobot-emma-convert-robot --episode_indices``).
 
@@ -186,8 +187,9 @@ def _create_dataset(dataset: DatasetRecordConfig, robot: EmmaSim, root: Path) ->
     )
 
 
-def episode_outcome(info: dict, index: int, seed: int, frames: int) -> dict:
-    """How an episode ended, from the env's ``info``: success, stages reached, the failure (or ``timeout``), length."""
+def episode_outcome(info: dict, index: int, seed: int, frames: int, done_frame: int | None = None) -> dict:
+    """How an episode ended, from the env's ``info``: success, stages reached, the failure (or ``timeout``), length,
+    and ``done_frame``, the number of frames up to the one on which the task was done (None: never done)."""
     success = bool(info["is_success"])
     failure = info["failure"] or ("" if success else "timeout")
     return {
@@ -197,6 +199,7 @@ def episode_outcome(info: dict, index: int, seed: int, frames: int) -> dict:
         "stages_reached": int(info["stages_reached"]),
         "failure": failure,
         "frames": frames,
+        "done_frame": done_frame,
     }
 
 
@@ -229,7 +232,7 @@ def record_episodes(cfg: SimRecordConfig, episodes: range, root: Path) -> list[d
                 if k > 0:
                     robot.new_episode()
                 frames, done_at = 0, None
-                while frames < n_frames and (done_at is None or frames - done_at < after_done):
+                while frames < n_frames and (done_at is None or after_done is None or frames - done_at < after_done):
                     # lerobot-record's record_loop, without its sleep
                     obs = robot.get_observation()
                     observation_frame = build_dataset_frame(
@@ -240,10 +243,10 @@ def record_episodes(cfg: SimRecordConfig, episodes: range, root: Path) -> list[d
                     action_frame = build_dataset_frame(dataset.features, action, prefix=ACTION)
                     dataset.add_frame({**observation_frame, **action_frame, "task": cfg.dataset.single_task})
                     frames += 1
-                    if done_at is None and after_done is not None and _task_done(robot.info):
+                    if done_at is None and _task_done(robot.info):
                         done_at = frames
                 dataset.save_episode()
-                outcomes.append(episode_outcome(robot.info, index, cfg.robot.seed + index, frames))
+                outcomes.append(episode_outcome(robot.info, index, cfg.robot.seed + index, frames, done_at))
                 logger.info(
                     "sim recorder: episode %d (seed %d) recorded: %s",
                     index,

@@ -23,14 +23,15 @@ from lerobot_emma.scripts import demo
 
 FIGURES = ("retarget.png", "phases.png", "human_preview.png", "loss.png", "success.png", "eval_frames.png")
 TINY = ["--episodes=1", "--trials=1", "--steps=2", "--eval_episode_length=30", "--episode_seconds=6"]
-# The learn scale at its smallest: with the protocol's DART noise the expert has not finished static seed 1000 within
-# 9.4 s and completes static seed 1001 (8.8 s) and mobile seed 3000 (22 s), so the success filter keeps one of each.
+# The learn scale at its smallest: static seeds 1000..1003 are pick segments (the expert needs 5.6 s or more), 1004 a
+# handover segment (done within 1 s), mobile seed 3000 takes 22 s: with 3-s static episodes the success filter keeps
+# one of each.
 # Cameras at 64 px and one process per stage keep it to a few minutes.
 LEARN_TINY = [
     "--scale=learn",
     "--episodes=1",
-    "--static_episodes=2",
-    "--episode_seconds=9.4",
+    "--static_episodes=5",
+    "--episode_seconds=3",
     "--mobile_episode_seconds=24",
     "--steps=2",
     "--checkpoints=2",
@@ -110,7 +111,7 @@ def test_learn_protocol_code_path_at_tiny_size(
     seeds = {k: range(v["start"], v["stop"]) for k, v in summary["seeds"].items()}
     assert seeds == {
         "human": range(0, 1),
-        "static": range(1000, 1002),
+        "static": range(1000, 1005),
         "mobile": range(3000, 3001),
         "validation": range(5000, 5001),
         "test": range(9000, 9001),
@@ -118,7 +119,8 @@ def test_learn_protocol_code_path_at_tiny_size(
         "held_out_static": range(2000, 2001),
     }
     assert all(not set(a) & set(b) for a, b in combinations(seeds.values(), 2))
-    assert summary["demonstrations"]["static"] == {"recorded": 2, "kept": 1, "not_kept": {"1000": "timeout"}}
+    timeouts = {str(seed): "timeout" for seed in range(1000, 1004)}
+    assert summary["demonstrations"]["static"] == {"recorded": 5, "kept": 1, "not_kept": timeouts}
     assert summary["demonstrations"]["mobile"]["kept"] == 1
     work = tmp_path / "demo" / "work_learn"
     assert _embodiments(work / "cotrain_64", "local/emma_cotrain_64") == {
@@ -126,13 +128,13 @@ def test_learn_protocol_code_path_at_tiny_size(
         schema.Embodiment.ROBOT,
     }
     assert _embodiments(work / "control_64", "local/emma_control_64") == {schema.Embodiment.ROBOT}
-    # The kept static episode enters EMMA's merge once; it ended 0.5 s after its task was done, not at 9.4 s.
+    # The kept static episode enters EMMA's merge once; it ended 0.5 s after its task was done, not at 3 s.
     assert LeRobotDataset("local/emma_cotrain", root=work / "cotrain").num_episodes == 1 + 1
     for recorded in ("raw_robot_static", "robot_static"):  # lossless video from the recorder through the converter
         ego = json.loads((work / recorded / "meta/info.json").read_text())["features"][schema.OBS_IMAGE_EGO]["info"]
         assert (ego["video.pix_fmt"], ego["video.crf"]) == ("yuv444p", 0), recorded
     kept = [o for o in json.loads((work / "raw_robot_static/meta/episode_outcomes.json").read_text()) if o["success"]]
-    assert [o["frames"] < 9.4 * 30 for o in kept] == [True]
+    assert [o["frames"] < 3 * 30 for o in kept] == [True]
 
     stages = list(demo.stage_names())
     note_text = note.read_text()

@@ -184,7 +184,15 @@ def test_the_sim_recorder_writes_each_episodes_outcome(tmp_path: Path) -> None:
     )
     summary = record_sim(cfg)
     expected = [
-        {"episode_index": 0, "seed": 1000, "success": False, "stages_reached": 0, "failure": "timeout", "frames": 6}
+        {
+            "episode_index": 0,
+            "seed": 1000,
+            "success": False,
+            "stages_reached": 0,
+            "failure": "timeout",
+            "frames": 6,
+            "done_frame": None,
+        }
     ]
     assert read_outcomes(tmp_path / "ds") == list(summary.outcomes) == expected and summary.successes == 0
     with pytest.raises(FileNotFoundError, match="no episode outcomes"):

@@ -178,7 +178,8 @@ def test_stop_after_done_ends_each_episode_that_long_after_its_task_is_done(tmp_
     cfg = draccus.parse(SimRecordConfig, args=flags)
     summary = record_sim(cfg)
     outcome = {"episode_index": 0, "seed": seed, "success": True, "stages_reached": 2, "failure": ""}
-    assert summary.frames == expected and read_outcomes(root) == [outcome | {"frames": expected}]
+    outcome |= {"frames": expected, "done_frame": len(states)}  # done on the last step the reference took
+    assert summary.frames == expected and read_outcomes(root) == [outcome]
     ds = LeRobotDataset("local/emma_sim_record_test", root=root)
     assert ds.num_frames == expected
     joints = len(states[0])  # the recorded state starts with the joint positions (robot_observation.STATE_LAYOUT)
