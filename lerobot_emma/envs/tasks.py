@@ -102,7 +102,8 @@ class Task:
         raise NotImplementedError
 
     def arrange(self, sim: EmmaSimulation) -> np.ndarray:
-        """Set up the episode's start state after the layout is applied; returns the 14 joint targets to hold."""
+        """Set up the episode's start state (called after :meth:`reset` has bound the sim to the applied layout);
+        returns the 14 joint targets the servos hold from there."""
         return READY_JOINTS.copy()
 
     # --------------------------------------------------------------- episode
@@ -288,7 +289,7 @@ class HandoverWine(Task):
         return st
 
     def carried(self) -> bool:
-        """The glass held upright close to the body: within 0.12 m of the carry pose's height and x."""
+        """The glass held upright close to the body: within 0.12 m of the carry pose's height and forward distance."""
         held = self.held("wine_glass") is not None
         x, y, th = self.sim.base_pose()
         g = self.obj_pos("wine_glass") + (0.0, 0.0, scene.GLASS_GRASP_HEIGHT)
