@@ -74,6 +74,10 @@ class RobotConvertConfig:
     # operator or expert idles once the task is done, are dropped. None keeps every frame. An idle tail looks like
     # the episode's start to the policy (same pose, same proprioception) and teaches it to stay there.
     trim_idle_tail_s: float | None = None
+    # Static episodes of a sim recording get phase labels: manipulation up to the frame their task was done on
+    # (``done_frame`` in the recording's episode outcomes), navigation after it, where the mobile task moves on
+    # (handover_wine's pick segment is followed by the walk to the person). False keeps their phase masked.
+    static_phase_from_outcomes: bool = False
 
     def __post_init__(self) -> None:
         if self.trim_idle_tail_s is not None and not self.trim_idle_tail_s >= 0:
@@ -191,8 +195,10 @@ def robot_arrays(
     base_command: np.ndarray | None,
     fps: int,
     config: RobotConvertConfig,
+    static_phase: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
-    """Schema arrays for (N, 14) schema-unit joints; ``base_pose`` None = static episode (navigation masked)."""
+    """Schema arrays for (N, 14) schema-unit joints; ``base_pose`` None = static episode (navigation masked, phase
+    ``static_phase`` or masked)."""
     n = len(joints)
     mobile = base_pose is not None
     poses = base_pose if mobile else np.zeros((n, 3))
@@ -202,7 +208,7 @@ def robot_arrays(
     obs = {key: np.stack([r[key] for r in rows]) for key in rows[0]}
     world_T_bases = world_T_base(poses)
     ee_world = transform_points(world_T_bases[:, None], grippers_in_base(joints, config.rig))  # (n, 2, 3)
-    phase = None
+    phase = None if mobile else static_phase
     if mobile:
         if n < 2:
             raise ValueError("a mobile episode needs at least 2 frames for phase labels")
@@ -313,6 +319,19 @@ def _decode_episode_video(path: Path, start_s: float, n: int, fps: int) -> list[
     return frames
 
 
+def _done_frame(root: Path, episode_index: int) -> int:
+    """Frames of episode ``episode_index`` up to the one its task was done on, from the sim recording's outcomes."""
+    from lerobot_emma.recording.sim_recorder import OUTCOMES_FILE, read_outcomes
+
+    outcome = next((o for o in read_outcomes(root) if o["episode_index"] == episode_index), None)
+    if outcome is None or outcome.get("done_frame") is None:
+        raise ValueError(
+            f"{root / OUTCOMES_FILE}: episode {episode_index} has no done_frame (its task was never done, or the "
+            "recorder predates it): static phase labels need it (--convert.static_phase_from_outcomes=false)"
+        )
+    return int(outcome["done_frame"])
+
+
 def build_lerobot_episode(
     root: str | Path, episode_index: int, config: RobotConvertConfig | None = None, repo_id: str = "local/emma_record"
 ) -> Episode:
@@ -358,8 +377,17 @@ def build_lerobot_episode(
     check_ranges(source, "action", targets, base_cmd)
     has_motion = np.abs(base_cmd).max() > 1e-6 or np.ptp(base, axis=0).max() > 1e-4
     mobile = bool(config.mobile == "yes" or (config.mobile == "auto" and has_motion))
+    static_phase = None
+    if config.static_phase_from_outcomes and not mobile:
+        static_phase = (np.arange(len(state)) >= _done_frame(root, episode_index)).astype(np.float64)[idx]
     arrays = robot_arrays(
-        joints[idx], targets[idx], base[idx] if mobile else None, base_cmd[idx] if mobile else None, config.fps, config
+        joints[idx],
+        targets[idx],
+        base[idx] if mobile else None,
+        base_cmd[idx] if mobile else None,
+        config.fps,
+        config,
+        static_phase,
     )
     ep = dataset.meta.episodes[episode_index]
     shape, crop, n_src = config.image_shape, config.crop, len(state)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -210,6 +211,25 @@ def test_lerobot_recorded_emma_sim_dataset(tmp_path: Path) -> None:
         np.abs(list(static.images())[0][schema.OBS_IMAGE_EGO].astype(float) - testing.pattern_frame(0, 32, 32)).mean()
         < 20
     )
+
+
+def test_static_phase_labels_from_the_recordings_outcomes(tmp_path: Path) -> None:
+    """Static episode 1 done on its 12th frame: manipulation up to it, navigation after; the mobile episode keeps
+    Alg. 1; without ``done_frame`` the error names the outcomes file."""
+    from lerobot_emma.recording.sim_recorder import OUTCOMES_FILE
+
+    root = _recorded_emma_sim(tmp_path / "rec")
+    outcomes = [{"episode_index": 0, "done_frame": None}, {"episode_index": 1, "done_frame": 12}]
+    (root / OUTCOMES_FILE).write_text(json.dumps(outcomes))
+    config = RobotConvertConfig(image_height=32, image_width=32, static_phase_from_outcomes=True)
+    acts = build_lerobot_episode(root, 1, config).arrays[schema.ACTION]
+    np.testing.assert_array_equal(acts[:, schema.ACTION_SLICES["phase"]][:, 0], [0.0] * 12 + [1.0] * 8)
+    np.testing.assert_array_equal(acts[:, schema.ACTION_SLICES["valid"]], np.tile([1, 1, 1, 0, 1], (20, 1)))
+    mobile = build_lerobot_episode(root, 0, config).arrays[schema.ACTION]  # never reads its (absent) done frame
+    assert np.all(mobile[:, schema.ACTION_SLICES["valid"]] == 1)
+    (root / OUTCOMES_FILE).write_text(json.dumps(outcomes[:1]))
+    with pytest.raises(ValueError, match=r"episode_outcomes.json: episode 1 has no done_frame"):
+        build_lerobot_episode(root, 1, config)
 
 
 @pytest.mark.parametrize(
