@@ -293,13 +293,18 @@ class Pipeline:
         self.run(title, cmd, out / "meta" / "info.json")
         return out
 
-    def convert_robot(self, raw: Path, episode_indices: list[int] | None = None) -> Path:
-        """Convert the recorded episodes of ``raw`` (only ``episode_indices``, when given)."""
+    def convert_robot(
+        self, raw: Path, episode_indices: list[int] | None = None, static_phase_from_outcomes: bool = False
+    ) -> Path:
+        """Convert the recorded episodes of ``raw`` (only ``episode_indices``, when given); a sim recording's static
+        episodes may take phase labels from its outcomes (``--convert.static_phase_from_outcomes``)."""
         out = self.work / raw.name.removeprefix("raw_")
         cmd = [str(BIN / "lerobot-emma-convert-robot"), f"--lerobot_root={raw}"]
         cmd += [f"--lerobot_repo_id=local/emma_sim_{raw.name.removeprefix('raw_robot_')}"]
         cmd += [f"--output={out}", f"--repo_id=local/emma_{out.name}", f"--convert.task={TASK_TEXT}"]
         cmd += self.image_flags()
+        if static_phase_from_outcomes:
+            cmd.append("--convert.static_phase_from_outcomes=true")
         cmd += [f"--num_workers={self.workers}"]
         title = f"convert {raw.name.removeprefix('raw_')} episodes"
         if episode_indices is not None:
@@ -695,7 +700,9 @@ def learn_held_out(pipe: Pipeline, seeds: SeedPlan, height: int) -> Path:
     kept = successful_episodes(read_outcomes(raw))
     if not kept:  # the expert completed none: the robot heads get no held-out figure
         return pipe.resize(human, height)
-    return pipe.resize(pipe.merge("held_out", [human, pipe.convert_robot(raw, kept)]), height)
+    return pipe.resize(
+        pipe.merge("held_out", [human, pipe.convert_robot(raw, kept, static_phase_from_outcomes=True)]), height
+    )
 
 
 def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: str) -> Path:
@@ -718,7 +725,10 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
             "kept": len(kept),
             "not_kept": {o["seed"]: o["failure"] for o in outcomes if not o["success"]},
         }
-        robot[mode] = pipe.convert_robot(raw, kept)
+        # Static demonstrations carry phase labels: manipulation until their segment is done, navigation after (the
+        # mobile task walks on from there). Without them (run 11) the phase head, trained on human data only, gave
+        # P(nav) < 0.01 for the current step on every robot observation, before and after the pick.
+        robot[mode] = pipe.convert_robot(raw, kept, static_phase_from_outcomes=True)
     human = pipe.convert_human(raw_human)
     height = int(PRESETS["cpu"]["image_size"])
     cotrain = pipe.resize(pipe.merge("cotrain", [human, robot["static"]]), height)

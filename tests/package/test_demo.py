@@ -12,6 +12,7 @@ import sys
 from itertools import combinations
 from pathlib import Path
 
+import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -135,6 +136,10 @@ def test_learn_protocol_code_path_at_tiny_size(
         assert (ego["video.pix_fmt"], ego["video.crf"]) == ("yuv444p", 0), recorded
     kept = [o for o in json.loads((work / "raw_robot_static/meta/episode_outcomes.json").read_text()) if o["success"]]
     assert [o["frames"] < 3 * 30 for o in kept] == [True]
+    # Its phase labels: manipulation until the segment was done, navigation on the frames recorded after.
+    actions = np.stack(LeRobotDataset("local/emma_robot_static", root=work / "robot_static").hf_dataset["action"])
+    phase, flag = actions[:, schema.ACTION_SLICES["phase"]][:, 0], actions[:, schema.ACTION_SLICES["valid"]][:, 4]
+    assert flag.all() and np.flatnonzero(phase).tolist() == list(range(kept[0]["done_frame"], kept[0]["frames"]))
 
     stages = list(demo.stage_names())
     note_text = note.read_text()
