@@ -37,6 +37,7 @@ import numpy as np
 from lerobot_emma import schema
 from lerobot_emma.datasets.aloha_hdf5 import ALOHA_FPS, CAMERAS, read_aloha_episode
 from lerobot_emma.datasets.episode import Episode, action_rows, check_frame_rate
+from lerobot_emma.datasets.outcomes import OUTCOMES_FILE, read_outcomes
 from lerobot_emma.embodiment import viperx
 from lerobot_emma.embodiment.rig import RigGeometry, grippers_in_base, world_T_base
 from lerobot_emma.geometry import integrate_unicycle, transform_points
@@ -321,8 +322,6 @@ def _decode_episode_video(path: Path, start_s: float, n: int, fps: int) -> list[
 
 def _done_frame(root: Path, episode_index: int) -> int:
     """Frames of episode ``episode_index`` up to the one its task was done on, from the sim recording's outcomes."""
-    from lerobot_emma.recording.sim_recorder import OUTCOMES_FILE, read_outcomes
-
     outcome = next((o for o in read_outcomes(root) if o["episode_index"] == episode_index), None)
     if outcome is None or outcome.get("done_frame") is None:
         raise ValueError(

@@ -23,9 +23,8 @@ is renamed into place only once complete.
 
 How each episode ended (success, or its failure reason: the task's ``collision`` / ``dropped`` / ... or ``timeout``
 when the episode time ran out first), how many frames it has and on which its task was done is written to
-``meta/episode_outcomes.json``
-(:data:`OUTCOMES_FILE`), so that a pipeline can keep only the successful demonstrations
-(``lerobot-emma-convert-robot --episode_indices``).
+``meta/episode_outcomes.json`` (:mod:`lerobot_emma.datasets.outcomes`), so that a pipeline can keep only the
+successful demonstrations (``lerobot-emma-convert-robot --episode_indices``) and label static phases by it.
 
 ``--stop_after_done_s=S`` ends an episode ``S`` seconds after its task is done (success or failure), as an operator
 ends a ``lerobot-record`` episode early once the task is complete; its frames are the first ones of the full-length
@@ -61,27 +60,23 @@ from lerobot.teleoperators.config import TeleoperatorConfig
 from lerobot.utils.constants import ACTION, HF_LEROBOT_HOME, OBS_STR
 from lerobot.utils.feature_utils import build_dataset_frame, combine_feature_dicts
 
+from lerobot_emma.datasets.outcomes import OUTCOMES_FILE
 from lerobot_emma.outputs import staging_for, swap_into_place
 from lerobot_emma.robots.emma_sim import EmmaSim, EmmaSimConfig
 from lerobot_emma.teleoperators.emma_expert import EmmaExpert, EmmaExpertConfig
 from lerobot_emma.workers import exit_with_parent, split_consecutive
 
 __all__ = [
-    "OUTCOMES_FILE",
     "RecordingSummary",
     "SimRecordConfig",
     "episode_frames",
     "episode_outcome",
-    "read_outcomes",
     "record_episodes",
     "record_sim",
     "recording_features",
 ]
 
 logger = logging.getLogger(__name__)
-
-#: Per-episode outcomes inside the recorded dataset: a JSON list of :func:`episode_outcome` dicts, in episode order.
-OUTCOMES_FILE = "meta/episode_outcomes.json"
 
 
 @dataclass
@@ -205,14 +200,6 @@ def episode_outcome(info: dict, index: int, seed: int, frames: int, done_frame: 
 
 def _task_done(info: dict) -> bool:
     return bool(info["is_success"]) or bool(info["failure"])
-
-
-def read_outcomes(root: Path) -> list[dict]:
-    """The per-episode outcomes a sim recording wrote (:data:`OUTCOMES_FILE`), with an error naming a missing file."""
-    path = Path(root) / OUTCOMES_FILE
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no episode outcomes (was {root} recorded by lerobot-emma-record-sim?)")
-    return json.loads(path.read_text())
 
 
 def record_episodes(cfg: SimRecordConfig, episodes: range, root: Path) -> list[dict]:

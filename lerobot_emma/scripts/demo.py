@@ -47,6 +47,7 @@ from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK, PRETR
 from lerobot_emma import schema
 from lerobot_emma.aria import AriaRecording
 from lerobot_emma.datasets.ego import recording_phases
+from lerobot_emma.datasets.outcomes import OUTCOMES_FILE, read_outcomes
 from lerobot_emma.datasets.writer import LOSSLESS_ENCODER
 from lerobot_emma.envs.tasks import make_task
 from lerobot_emma.geometry import ground_project
@@ -63,7 +64,6 @@ from lerobot_emma.learn_report import LearnRun, VariantResult, ego_pair, write_l
 from lerobot_emma.phase import mean_over_frames, plot_phases
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
 from lerobot_emma.policies.emma.open_loop import open_loop_errors
-from lerobot_emma.recording.sim_recorder import OUTCOMES_FILE, read_outcomes
 from lerobot_emma.report import (
     checkpoint_train_seconds,
     comparison_rows,

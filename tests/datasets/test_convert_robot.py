@@ -14,6 +14,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_emma import schema, testing
 from lerobot_emma.datasets.aloha_hdf5 import AlohaFormatError, read_aloha_episode
+from lerobot_emma.datasets.outcomes import OUTCOMES_FILE
 from lerobot_emma.datasets.robot import (
     RobotConvertConfig,
     active_length,
@@ -216,8 +217,6 @@ def test_lerobot_recorded_emma_sim_dataset(tmp_path: Path) -> None:
 def test_static_phase_labels_from_the_recordings_outcomes(tmp_path: Path) -> None:
     """Static episode 1 done on its 12th frame: manipulation up to it, navigation after; the mobile episode keeps
     Alg. 1; without ``done_frame`` the error names the outcomes file."""
-    from lerobot_emma.recording.sim_recorder import OUTCOMES_FILE
-
     root = _recorded_emma_sim(tmp_path / "rec")
     outcomes = [{"episode_index": 0, "done_frame": None}, {"episode_index": 1, "done_frame": 12}]
     (root / OUTCOMES_FILE).write_text(json.dumps(outcomes))

@@ -164,7 +164,8 @@ def test_the_env_logs_how_an_episode_ended_once(caplog: pytest.LogCaptureFixture
 def test_the_sim_recorder_writes_each_episodes_outcome(tmp_path: Path) -> None:
     from lerobot.configs.dataset import DatasetRecordConfig
 
-    from lerobot_emma.recording.sim_recorder import SimRecordConfig, read_outcomes, record_sim
+    from lerobot_emma.datasets.outcomes import read_outcomes
+    from lerobot_emma.recording.sim_recorder import SimRecordConfig, record_sim
     from lerobot_emma.robots.emma_sim import EmmaSimConfig
     from lerobot_emma.teleoperators.emma_expert import EmmaExpertConfig
 

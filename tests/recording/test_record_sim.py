@@ -16,12 +16,8 @@ import pytest
 from lerobot.configs.dataset import DatasetRecordConfig
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_emma.recording.sim_recorder import (
-    SimRecordConfig,
-    episode_frames,
-    read_outcomes,
-    record_sim,
-)
+from lerobot_emma.datasets.outcomes import read_outcomes
+from lerobot_emma.recording.sim_recorder import SimRecordConfig, episode_frames, record_sim
 from lerobot_emma.robots.emma.config_emma import EmmaRobotConfig
 from lerobot_emma.robots.emma_sim import EmmaSimConfig
 from lerobot_emma.teleoperators.emma_expert import EmmaExpertConfig
