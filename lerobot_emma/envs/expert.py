@@ -36,6 +36,7 @@ from lerobot_emma.envs.tasks import (
     PushChair,
     TableService,
     Task,
+    presenting_base_xy,
 )
 
 __all__ = ["EXPERT_MODES", "ScriptedExpert"]
@@ -274,9 +275,8 @@ class ScriptedExpert:
     ) -> tuple[tuple[float, float], float]:
         """Base (x, y) facing along ``heading`` (face to face with the person) that puts the presented glass
         (base-frame ``present_xy``) at the person's hand."""
-        c, s = math.cos(heading), math.sin(heading)
-        base = hand_xy - np.array([c * present_xy[0] - s * present_xy[1], s * present_xy[0] + c * present_xy[1]])
-        return (float(base[0]), float(base[1])), float(math.atan2(s, c))
+        base = presenting_base_xy(hand_xy, heading, present_xy)
+        return (float(base[0]), float(base[1])), float(math.atan2(math.sin(heading), math.cos(heading)))
 
     # ---------------------------------------------------------------- push_chair
     def _push_chair(self) -> Iterator[np.ndarray]:

@@ -182,6 +182,12 @@ def _body_geoms(model: mujoco.MjModel, body: str) -> set[int]:
 
 
 # ------------------------------------------------------------------------------------------ handover
+def presenting_base_xy(hand_xy: np.ndarray, heading: float, present_xy: np.ndarray) -> np.ndarray:
+    """World (x, y) of a base facing along ``heading`` that puts base-frame point ``present_xy`` at ``hand_xy``."""
+    c, s = math.cos(heading), math.sin(heading)
+    return np.asarray(hand_xy) - np.array(
+        [c * present_xy[0] - s * present_xy[1], s * present_xy[0] + c * present_xy[1]]
+    )
 
 
 class HandoverWine(Task):
@@ -229,9 +235,7 @@ class HandoverWine(Task):
         present = np.array([HANDOVER_PRESENT[0], -HANDOVER_PRESENT[1]])
         for _ in range(100):
             th = heading + rng.uniform(-1, 1) * HANDOVER_STANCE_NOISE[2]
-            c, s = math.cos(th), math.sin(th)
-            xy = hand - np.array([c * present[0] - s * present[1], s * present[0] + c * present[1]])
-            xy = xy + rng.uniform(-1, 1, 2) * np.array(HANDOVER_STANCE_NOISE[:2])
+            xy = presenting_base_xy(hand, th, present) + rng.uniform(-1, 1, 2) * np.array(HANDOVER_STANCE_NOISE[:2])
             gap = np.maximum(np.abs(xy - (1.0, 0.0)) - np.array(scene.TABLE_HALF), 0.0)
             if np.linalg.norm(gap) > 0.5:  # the chassis' half diagonal plus a margin from the table top
                 return float(xy[0]), float(xy[1]), float(th)
