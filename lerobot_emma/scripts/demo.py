@@ -615,6 +615,11 @@ def setting_suffix(eval_flags: tuple[str, ...]) -> str:
     return "".join("_" + f.removeprefix("--policy.").replace("=", "_").replace(".", "_") for f in eval_flags)
 
 
+def evaluation_name(variant: str, seeds: str, checkpoint: Path, eval_flags: tuple[str, ...]) -> str:
+    """``Pipeline.evaluate``'s name of a checkpoint's evaluation on the ``val`` or ``test`` seeds under a setting."""
+    return f"{variant}_{seeds}/{checkpoint.parent.name}{setting_suffix(eval_flags)}"
+
+
 def learn_variant(
     pipe: Pipeline,
     name: str,
@@ -638,7 +643,7 @@ def learn_variant(
     for step, checkpoint in checkpoints.items():
         for flags in settings:
             folder = pipe.evaluate(
-                f"{name}_val/{checkpoint.parent.name}{setting_suffix(flags)}",
+                evaluation_name(name, "val", checkpoint, flags),
                 checkpoint,
                 flags,
                 seed=val.start,
@@ -653,7 +658,7 @@ def learn_variant(
     chosen = choose_checkpoint(scores)
     checkpoint = checkpoints[chosen.step]
     folder = pipe.evaluate(
-        f"{name}_test/{checkpoint.parent.name}{setting_suffix(chosen.eval_flags)}",
+        evaluation_name(name, "test", checkpoint, chosen.eval_flags),
         checkpoint,
         chosen.eval_flags,
         seed=test.start,
@@ -666,7 +671,7 @@ def learn_variant(
     earlier = []  # this training's other test evaluations, from earlier runs of the command: reported too
     for step, path in checkpoints.items():
         for flags in settings:
-            other = pipe.work / f"eval_{name}_test" / f"{path.parent.name}{setting_suffix(flags)}"
+            other = pipe.work / f"eval_{evaluation_name(name, 'test', path, flags)}"
             if (step, flags) != (chosen.step, chosen.eval_flags) and (other / "eval_info.json").exists():
                 earlier.append((step, flags, pipe.outcomes(other, test.start)))
     return VariantResult(

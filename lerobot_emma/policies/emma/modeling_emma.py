@@ -12,8 +12,8 @@ masked out of the trunk's attention (``key_padding_mask``) and invalid vector va
 validity embedded, so filler never changes a sample's output. The trunk is a stack of pre-norm
 self-attention blocks (decoder-only, no encoder/cross-attention); attention is bidirectional because the
 action tokens come first and must see the observations. Heads read the first M output tokens; with
-``transfer_inputs=shared`` the navigation and phase heads read them from a second pass of the same trunk with
-the wrist and proprioception tokens masked.
+``transfer_inputs=shared`` the navigation and phase heads read them from a second pass of the same trunk over the
+action, ego and waypoint tokens only (wrist and proprioception tokens left out).
 
 Co-training loss per head, masked per sample and step: joints (L1, robot samples), end effectors (L1, human
 samples), navigation (L1, samples with valid base targets: human, mobile robot), phase (BCE, valid phase).
