@@ -159,10 +159,12 @@ class Pipeline:
         self._lock = threading.Lock()
         self._timings_file = self.work / "timings.json"
         self.timings: dict[str, float] = load_json(self._timings_file) if self._timings_file.exists() else {}
+        self._visited: list[str] = []  # stage titles this run ran or reused, in order
 
     def run(self, title: str, cmd: list[str], done: Path, log: Path | None = None) -> None:
         """Echo and run one command (output streamed, and written to ``log`` as it comes) unless ``done`` exists."""
         step = self._next_step()
+        self._visited.append(title)
         printable = shlex.join(cmd).replace(str(BIN) + "/", "")
         if done.exists():
             print(f"[{step}] {title}: reusing {done}", flush=True)
@@ -193,6 +195,10 @@ class Pipeline:
         with self._lock:
             self.step += 1
             return self.step
+
+    def stage_timings(self) -> dict[str, float]:
+        """Seconds of each stage this run ran or reused (``timings.json`` also keeps stages of earlier protocols)."""
+        return {title: self.timings[title] for title in self._visited if title in self.timings}
 
     def _record_time(self, title: str, start: float) -> None:
         """Store the stage's wall time since ``start`` (``time.perf_counter``) in ``timings.json``."""
@@ -399,6 +405,7 @@ class Pipeline:
         """Open-loop chunk errors of ``checkpoint`` on ``dataset`` (:mod:`~lerobot_emma.policies.emma.open_loop`)."""
         done = self.work / f"open_loop_{name}.json"
         step = self._next_step()
+        self._visited.append(f"evaluate {name} open-loop")
         if done.exists():
             print(f"[{step}] open-loop chunk errors of {name}: reusing {done}", flush=True)
             return load_json(done)
@@ -593,8 +600,9 @@ def run_pipeline(out: Path, scale_name: str, scale: Scale, device: str) -> Path:
     loss_png = plot_losses(parse_train_log(train_log), out / "loss.png")
     videos = sorted((evals["emma"] / "videos").rglob("*.mp4"))
     frames = video_frames(videos[0], out / "eval_frames.png") if videos else None
-    report = write_report(out, scale_name, human_summary, real, loss_png, evals, frames, pipe.timings)
-    (out / "summary.json").write_text(json.dumps({"human": human_summary, "timings_s": pipe.timings}, indent=2))
+    timings = pipe.stage_timings()
+    report = write_report(out, scale_name, human_summary, real, loss_png, evals, frames, timings)
+    (out / "summary.json").write_text(json.dumps({"human": human_summary, "timings_s": timings}, indent=2))
     return report
 
 
@@ -782,7 +790,7 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
         seeds=seeds,
         demonstrations=demonstrations,
         variants=variants,
-        timings=pipe.timings,
+        timings=pipe.stage_timings(),
         concurrent_variants=concurrent > 1,
         ego=ego,
     )

@@ -69,6 +69,22 @@ def run_demo(monkeypatch: pytest.MonkeyPatch, *argv: str) -> Path:
 
 
 @pytest.mark.slow
+def test_stage_timings_are_this_runs_stages(tmp_path: Path) -> None:
+    """A stage run or reused now is timed; a stage of an earlier protocol left in timings.json is not reported."""
+    work = tmp_path / "work_tiny"
+    work.mkdir()
+    (work / "timings.json").write_text(json.dumps({"earlier stage": 60.0, "reused stage": 5.0}))
+    (work / "reused").write_text("")
+    pipe = demo.Pipeline(tmp_path, "tiny", demo.SCALES["tiny"], "cpu")
+    pipe.echo = False
+    pipe.run("reused stage", [sys.executable, "-c", "raise SystemExit(1)"], work / "reused")  # not run: done exists
+    fresh = work / "fresh"
+    pipe.run("fresh stage", [sys.executable, "-c", f"open({str(fresh)!r}, 'w')"], fresh)
+    timings = pipe.stage_timings()
+    assert list(timings) == ["reused stage", "fresh stage"] and timings["reused stage"] == 5.0
+    assert json.loads((work / "timings.json").read_text())["earlier stage"] == 60.0  # kept, only not reported
+
+
 def test_tiny_pipeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "demo"
     run_demo(monkeypatch, f"--out={out}", "--scale=tiny", *TINY)
