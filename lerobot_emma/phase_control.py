@@ -10,10 +10,12 @@ import numpy as np
 
 from lerobot_emma.geometry import se2_relative, wrap_angle
 
-__all__ = ["PHASE_SWITCHES", "arm_hold_mask", "modulate_navigation"]
+__all__ = ["PHASE_SWITCHES", "REST_HEADING_RAD", "REST_XY_M", "arm_hold_mask", "chunk_at_rest", "modulate_navigation"]
 
 # How the base leaves a manipulation phase (``EmmaConfig.phase_switch``).
 PHASE_SWITCHES = ("ramp", "wait")
+# A predicted base chunk whose last pose is this close to the current one has come to rest (navigation_latch).
+REST_XY_M, REST_HEADING_RAD = 0.05, 0.1
 
 
 def _nav_steps(phases: np.ndarray, k: int) -> np.ndarray:
@@ -31,6 +33,16 @@ def arm_hold_mask(phases: np.ndarray) -> np.ndarray:
     if phases.ndim != 1:
         raise ValueError(f"phases must have shape (K,), got {phases.shape}")
     return _nav_steps(phases, phases.shape[0])
+
+
+def chunk_at_rest(nav_chunks: np.ndarray) -> np.ndarray:
+    """Boolean (B,): the predicted base chunk (B, K, 3), poses in the current base frame, ends within
+    :data:`REST_XY_M` and :data:`REST_HEADING_RAD` of where it starts (the walk predicted over)."""
+    nav = np.asarray(nav_chunks, dtype=float)
+    if nav.ndim != 3 or nav.shape[2] != 3:
+        raise ValueError(f"nav_chunks must have shape (B, K, 3), got {nav.shape}")
+    end = nav[:, -1]
+    return (np.hypot(end[:, 0], end[:, 1]) < REST_XY_M) & (np.abs(wrap_angle(end[:, 2])) < REST_HEADING_RAD)
 
 
 def modulate_navigation(nav_chunk: np.ndarray, phases: np.ndarray, switch: str = "ramp") -> np.ndarray:

@@ -354,6 +354,37 @@ def test_policy_phase_head_gates_the_executed_base_command(tiny_dataset):
     torch.testing.assert_close(commands[True][..., :14], commands[False][..., :14])  # arms are not gated here
 
 
+def test_navigation_latch_keeps_walking_until_the_navigation_chunk_rests(tiny_dataset):
+    """A phase head that says navigation once (then manipulation): with the latch the base keeps following the
+    navigation head and the arms hold, until the navigation chunk comes to rest; without it the base stops."""
+    root, _ = tiny_dataset
+    executed = {}
+    for latch in (True, False):
+        policy, pre, _, dataset = make_all(root, tiny_config(phase_switch="wait", navigation_latch=latch))
+        obs = {k: v for k, v in collate(dataset, [N_FRAMES + 5]).items() if k.startswith("observation.")}
+        batch = pre(obs)
+        head = policy.model.nav_head[-1]
+        mean, std = batch[DECODE_MEAN][0, S["base_pose"]], batch[DECODE_STD][0, S["base_pose"]]
+        with torch.no_grad():
+            head.weight.zero_()
+            policy.model.phase_head[-1].weight.zero_()
+        policy.reset()
+        chunks = []
+        for phase_bias, motion in ((10.0, (0.3, 0.0, 0.2)), (-10.0, (0.3, 0.0, 0.2)), (-10.0, (0.0, 0.0, 0.0))):
+            with torch.no_grad():  # every predicted pose the same: (x, y, heading) in metres / rad
+                head.bias.copy_((torch.tensor(motion) - mean) / std)
+                policy.model.phase_head[-1].bias.fill_(phase_bias)
+            chunks.append(policy.predict_action_chunk(batch)[0])
+        executed[latch] = chunks
+    walk, stop = executed[True][1], executed[False][1]
+    assert float(walk[:, 14].abs().max()) > 0.05 and float(stop[:, 14:].abs().max()) == 0.0
+    state = batch[RAW_STATE][0, :14]
+    torch.testing.assert_close(walk[:, :14], state.expand(walk.shape[0], 14).float(), atol=1e-5, rtol=0)  # arms hold
+    assert float(executed[True][2][:, 14:].abs().max()) == 0.0  # at rest: unlatched, manipulation again
+    with pytest.raises(ValueError, match="navigation_latch .*use_phase_modulation=true"):
+        tiny_config(navigation_latch=True, use_phase_modulation=False)
+
+
 def test_per_source_sample_weight(tiny_dataset):
     root, _ = tiny_dataset
     policy, pre, _, dataset = make_all(root, tiny_config(robot_sample_weight=0.0))

@@ -125,6 +125,10 @@ class EmmaConfig(PreTrainedConfig):
         phase_switch: how the base leaves a predicted manipulation phase (``phase_control.modulate_navigation``):
             ``ramp`` (paper IV-C) moves toward the chunk's first navigation waypoint at once, ``wait`` holds still
             until that waypoint's step and follows the predicted motion from there.
+        navigation_latch: once the current step is predicted navigation, every step of the following chunks counts
+            as navigation (arms hold, the base follows the navigation head) until the navigation head's chunk
+            comes to rest (``phase_control.chunk_at_rest``); the phase head then decides again. For a phase head
+            that sees a navigation start but not a walk in progress (its robot labels end where walking begins).
         max_linear_velocity / max_angular_velocity: base command limits (m/s, rad/s), paper Eq. 1.
         max_linear_acceleration / max_angular_acceleration: rate limits (m/s^2, rad/s^2) on the emitted base
             command from one step to the next (from rest at ``reset``); None: no limit.
@@ -176,6 +180,7 @@ class EmmaConfig(PreTrainedConfig):
     # Inference.
     use_phase_modulation: bool = True
     phase_switch: str = "ramp"
+    navigation_latch: bool = False
     max_linear_velocity: float = MAX_LINEAR_VELOCITY
     max_angular_velocity: float = MAX_ANGULAR_VELOCITY
     max_linear_acceleration: float | None = None
@@ -220,6 +225,8 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(f"transfer_inputs must be one of {TRANSFER_INPUTS}, got {self.transfer_inputs!r}")
         if self.phase_switch not in PHASE_SWITCHES:
             raise ValueError(f"phase_switch must be one of {PHASE_SWITCHES}, got {self.phase_switch!r}")
+        if self.navigation_latch and not self.use_phase_modulation:
+            raise ValueError("navigation_latch latches a predicted phase: it needs --policy.use_phase_modulation=true")
         if self.dim_model % self.n_heads:
             raise ValueError(f"dim_model ({self.dim_model}) must be divisible by n_heads ({self.n_heads})")
         for name in ("n_image_tokens", "n_proprio_tokens", "n_waypoint_tokens", "n_layers", "fps", "waypoint_history"):

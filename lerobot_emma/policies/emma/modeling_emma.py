@@ -48,7 +48,7 @@ from lerobot_emma import schema
 from lerobot_emma.geometry import se2_relative
 from lerobot_emma.images import random_shift, resize_to_height
 from lerobot_emma.lerobot_compat import use_column_queries
-from lerobot_emma.phase_control import arm_hold_mask, modulate_navigation
+from lerobot_emma.phase_control import arm_hold_mask, chunk_at_rest, modulate_navigation
 
 from .configuration_emma import EmmaConfig, EmmaSeparateConfig
 from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, clamp_robot_command
@@ -361,6 +361,7 @@ class EmmaPolicy(PreTrainedPolicy):
         self._last_command: Tensor | None = None  # (B, 16), the last command select_action emitted
         self._warned: set[str] = set()
         self._planned_holds = 0  # samples of the last planned chunk that hold (non-finite input)
+        self._navigating: np.ndarray | None = None  # (B,) navigation latched (config.navigation_latch)
 
     def head_outputs(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         """The raw (normalized) output of every head for a preprocessed batch."""
@@ -430,11 +431,14 @@ class EmmaPolicy(PreTrainedPolicy):
         mean, std = batch[DECODE_MEAN].float(), batch[DECODE_STD].float()
         joints = pred["joints"] * std[:, None, _S["joints"]] + mean[:, None, _S["joints"]]
         nav = pred["nav"] * std[:, None, _S["base_pose"]] + mean[:, None, _S["base_pose"]]
-        p_nav = torch.sigmoid(pred["phase"])
+        p_nav = torch.sigmoid(pred["phase"]).double().cpu().numpy()
+        nav = nav.double().cpu().numpy()
+        if self.config.navigation_latch:
+            p_nav = self._latch_navigation(p_nav, nav)
         commands = decode_commands(
             joints.double().cpu().numpy(),
-            nav.double().cpu().numpy(),
-            p_nav.double().cpu().numpy(),
+            nav,
+            p_nav,
             batch[RAW_STATE].double().cpu().numpy(),
             fps=self.config.fps,
             use_phase_modulation=self.config.use_phase_modulation,
@@ -446,6 +450,17 @@ class EmmaPolicy(PreTrainedPolicy):
             out[broken, :, :14] = self._hold_joints(batch[RAW_STATE].float(), broken)[:, None]
             out[broken, :, 14:] = 0.0
         return clamp_robot_command(out, self.config.max_linear_velocity, self.config.max_angular_velocity)
+
+    def _latch_navigation(self, p_nav: np.ndarray, nav: np.ndarray) -> np.ndarray:
+        """``navigation_latch``: P(nav) (B, K) with every step navigation for a sample latched in navigation, whose
+        base chunk ``nav`` (B, K, 3) has not come to rest; a current step predicted navigation latches the next."""
+        latched = self._navigating if self._navigating is not None else np.zeros(len(p_nav), dtype=bool)
+        moving = ~chunk_at_rest(nav)
+        walking = latched & moving
+        self._navigating = (walking | (p_nav[:, 0] > 0.5)) & moving
+        out = p_nav.copy()
+        out[walking] = 1.0
+        return out
 
     def _finite_inputs(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], Tensor]:
         """``batch`` with non-finite values zeroed, and (B,) True where such a value sat in a *valid* input.
