@@ -385,6 +385,23 @@ def test_navigation_latch_keeps_walking_until_the_navigation_chunk_rests(tiny_da
         tiny_config(navigation_latch=True, use_phase_modulation=False)
 
 
+def test_navigation_start_holds_the_last_commanded_grip(tiny_dataset):
+    """A chunk that starts in navigation holds the arms at the last command's targets: a gripper commanded closed
+    stays commanded closed (holding the measured opening of a gripper closed on a stem would let the glass go)."""
+    root, _ = tiny_dataset
+    policy, pre, _, dataset = make_all(root, tiny_config(phase_switch="wait"))
+    batch = pre({k: v for k, v in collate(dataset, [N_FRAMES + 5]).items() if k.startswith("observation.")})
+    with torch.no_grad():
+        policy.model.phase_head[-1].bias.fill_(-30.0)  # manipulation
+    policy.reset()
+    emitted = [policy.select_action(batch) for _ in range(policy.config.n_action_steps)]
+    assert not torch.allclose(emitted[-1][0, :14], batch[RAW_STATE][0, :14].float())  # targets != measured joints
+    with torch.no_grad():
+        policy.model.phase_head[-1].bias.fill_(30.0)  # navigation from the next chunk's first step
+    held = policy.select_action(batch)
+    torch.testing.assert_close(held[0, :14], emitted[-1][0, :14])
+
+
 def test_per_source_sample_weight(tiny_dataset):
     root, _ = tiny_dataset
     policy, pre, _, dataset = make_all(root, tiny_config(robot_sample_weight=0.0))

@@ -439,7 +439,7 @@ class EmmaPolicy(PreTrainedPolicy):
             joints.double().cpu().numpy(),
             nav,
             p_nav,
-            batch[RAW_STATE].double().cpu().numpy(),
+            self._hold_reference(batch[RAW_STATE]).double().cpu().numpy(),
             fps=self.config.fps,
             use_phase_modulation=self.config.use_phase_modulation,
             phase_switch=self.config.phase_switch,
@@ -482,6 +482,13 @@ class EmmaPolicy(PreTrainedPolicy):
             broken |= bad
             out[key] = torch.where(finite, x, torch.zeros_like(x))
         return out, broken
+
+    def _hold_reference(self, state: Tensor) -> Tensor:
+        """(B, 14) targets an arm holds at a navigation step that starts a chunk: the last command's (a gripper closed
+        on an object keeps squeezing it; its measured opening would let go), the measured joints before any."""
+        if self._last_command is None or self._last_command.shape[0] != state.shape[0]:
+            return state
+        return self._last_command[:, :14].to(state.dtype)
 
     def _hold_joints(self, state: Tensor, rows: Tensor) -> Tensor:
         """Joint targets that hold the arms of ``rows``: the measured joints, else the last command's targets."""
@@ -556,7 +563,8 @@ def decode_commands(
     """(B, K, 16) commands from metric head outputs: joints (B, K, 14), base poses (B, K, 3), P(nav) (B, K).
 
     With modulation, the pose chunk goes through ``phase_control.modulate_navigation`` (with ``phase_switch``) and
-    the arms hold their last pose (the previous step's target, the current joints ``state`` at the first step)
+    the arms hold their last pose (the previous step's target, ``state`` at the first step: the policy passes the
+    last command's targets)
     wherever ``phase_control.arm_hold_mask`` is set. The base command of step k drives pose k-1 to pose k (pose -1
     is the current pose, the origin): v = forward displacement * fps, omega = wrapped heading change * fps.
     Limits are applied by the caller (:func:`processor_emma.clamp_robot_command`).
