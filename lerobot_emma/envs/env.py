@@ -66,9 +66,11 @@ _VECTOR_KEYS = {k: v for k, v in OBS_KEY_TO_FEATURE.items() if not k.startswith(
 
 
 def apply_layout(model: mujoco.MjModel, data: mujoco.MjData, layout: scene.SceneLayout) -> None:
-    """Move the tables, mats, free objects and person of a compiled scene to a layout (after ``mj_resetData``)."""
+    """Move the tables, mats, oven, free objects and person of a compiled scene to a layout (after ``mj_resetData``)."""
     for name, (x, y) in layout.tables.items():
         model.body_pos[model.body(name).id][:2] = (x, y)
+    if layout.oven is not None:
+        model.body_pos[model.body("oven").id][:2] = layout.oven
     for name, (x, y) in layout.mats.items():
         model.body_pos[model.body(name).id][:2] = (x, y)
     for name, (x, y, yaw) in layout.objects.items():

@@ -8,8 +8,8 @@ Modes
     ``mobile``  the whole task, navigation included (Mobile ALOHA-style whole-task data).
     ``static``  the arm-only segments with the base still (static robot manipulation data), in the task's
                 ``static`` layouts (``Task(static=True)``): handover_wine's pick (up to the carry pose) or
-                handover (from it, with the person where a mobile approach leaves them); table_service's
-                static script stops after its first segment (utensils picked and held); push_chair has none
+                handover (from it, with the person where a mobile approach leaves them); table_service's four
+                (utensils picked, placed; croissant served and plate lifted; plate placed); push_chair has none
                 (mobile only).
 
 Each script is a Python generator of commands; :meth:`ScriptedExpert.act` returns the next one (and holds
@@ -24,14 +24,20 @@ from collections.abc import Iterator
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from lerobot_emma.envs import scene
-from lerobot_emma.envs.ik import GRASP_DEPTH, SIDE_GRASP, default_arm_ik, rot_y, rot_z
+from lerobot_emma.envs import mjcf, scene
+from lerobot_emma.envs.ik import GRASP_DEPTH, GRASP_PITCH, SIDE_GRASP, default_arm_ik, pitched_grasp, rot_z
 from lerobot_emma.envs.sim import READY_ARM, EmmaSimulation
 from lerobot_emma.envs.tasks import (
     CARRY_EE,
+    CROISSANT_GRASP_DEPTH,
     HANDOVER_PRESENT,
     HANDOVER_RADIUS,
+    PLATE_GRASP_DZ,
+    PLATE_LIFT,
     TUCK_GAP,
+    UTENSILS_GRASP_DZ,
+    UTENSILS_LIFT,
+    UTENSILS_PITCH,
     HandoverWine,
     PushChair,
     TableService,
@@ -42,7 +48,6 @@ from lerobot_emma.envs.tasks import (
 __all__ = ["EXPERT_MODES", "ScriptedExpert"]
 
 EXPERT_MODES = ("mobile", "static")
-GRASP_PITCH = math.radians(55.0)  # pitch of the table-top grasps
 EE_SPEED = 0.3  # m/s of Cartesian arm moves
 JOINT_SPEED = 0.6  # rad/s: the largest joint change of a move sets its duration too (servos lag faster moves)
 V_MAX, OMEGA_MAX, ACCEL, ALPHA = 0.9, 0.7, 1.2, 1.2  # expert's navigation limits (m/s, rad/s, m/s^2, rad/s^2)
@@ -67,7 +72,7 @@ class ScriptedExpert:
 
     def reset(self) -> None:
         """Restart the script from the simulator's current state (call after the env reset)."""
-        self.q = self.sim.joints()  # commanded joints (14)
+        self.q = self.sim.commanded_joints()  # the servo targets (14): a gripper closed at reset stays squeezing
         self.v = self.omega = 0.0
         self.done = False
         if isinstance(self.task, HandoverWine):
@@ -317,68 +322,115 @@ class ScriptedExpert:
 
     # ---------------------------------------------------------------- table_service
     def _table_service(self) -> Iterator[np.ndarray]:
+        """The whole task (mobile), or the static layout's segment (``tasks.TABLE_SERVICE_SEGMENTS``), each from
+        where the mobile script stands at that table."""
         task: TableService = self.task  # type: ignore[assignment]
+        segments = (
+            ("utensils", self._pick_utensils, None),
+            ("utensils_place", self._place_utensils, task.dining_stance),
+            ("croissant", self._serve_croissant, task.kitchen_stance),
+            ("plate_place", self._place_plate, task.dining_stance),
+        )
+        for name, script, table in segments:
+            if task.segment is None and table is not None:
+                yield from self.go_to_table(table)
+            if task.segment in (None, name):
+                yield from script()
+        yield from self.hold(15)
+
+    def _pick_utensils(self) -> Iterator[np.ndarray]:
+        """Left arm, pitched grasp along the bundle at its near end, lifted to the carry height."""
+        grasp = self.sim.data.site("utensils_grasp").xpos
+        yield from self.pick_pitched("left", grasp, self._yaw_of("utensils"), UTENSILS_GRASP_DZ, UTENSILS_LIFT)
+
+    def _place_utensils(self) -> Iterator[np.ndarray]:
+        ux, uy = TableService.utensils_place_xy(self.sim.data.site("dining_mat").xpos[:2])
+        place = (
+            ux + scene.UTENSILS_GRASP_X,
+            uy,
+            scene.TABLE_HEIGHT + scene.UTENSILS_HALF[2] + UTENSILS_GRASP_DZ + 0.002,
+        )
+        yield from self.place_pitched("left", np.array(place), 0.0)
+
+    def _serve_croissant(self) -> Iterator[np.ndarray]:
+        """Right arm: the front-row croissant nearer its mount out of the oven (horizontal grasp at its near end)
+        onto the plate; then the plate by its rims with both arms, lifted to the carry height."""
         sites = self.sim.data.site
-        kitchen_pose = tuple(self.sim.base_pose())
-        dining_pose = (kitchen_pose[0], kitchen_pose[1] + task.dining[1] - task.kitchen[1], kitchen_pose[2])
-        # 1. utensils with the left arm (top grasp across the bundle).
-        yield from self.pick_pitched("left", sites("utensils_grasp").xpos, self._yaw_of("utensils"), 0.006)
-        if self.mode == "static":
-            yield from self.hold(15)
-            return
-        yield from self.go_to_table(dining_pose)
-        mat = sites("dining_mat").xpos.copy()
-        place = mat + [-0.05 - 0.055, scene.MAT_HALF[1] + 0.08, 0.016 + 0.008]
-        yield from self.place_pitched("left", place, 0.0)
-        # 2. croissant with the right arm onto the plate, long axis across the robot.
-        yield from self.go_to_table(kitchen_pose)
-        yield from self.pick_pitched("right", sites("croissant_grasp").xpos, self._yaw_of("croissant"), 0.004)
-        plate = sites("plate_centre").xpos.copy()
-        yield from self.place_pitched("right", plate + [0, 0, 0.02 + 0.01], 0.0)
-        # 3. plate with both arms by its rim, to the centre of the dining mat.
-        rims = {side: sites(f"plate_rim_{side}").xpos.copy() for side in ("left", "right")}
-        rot = _pitched_grasp(0.0)
+        mount = np.array(self.ik.rig.right_mount.pos)
+        name = min(scene.CROISSANTS[:2], key=lambda c: abs(self.to_base(sites(f"{c}_grasp").xpos)[1] - mount[1]))
+        site = self.to_base(sites(f"{name}_grasp").xpos)
+        yaw = math.atan2(site[1] - mount[1], site[0] - mount[0])  # straight out from the mount: no forearm roll
+        axis = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        rot = rot_z(yaw) @ SIDE_GRASP
+        grasp = site + CROISSANT_GRASP_DEPTH * axis
+        yield from self.grip("right", 1.0, 3)
+        yield from self.arm_to("right", grasp - 0.12 * axis + [0, 0, 0.02], rot)
+        yield from self.arm_to("right", grasp - 0.12 * axis, rot, speed=0.2)
+        yield from self.arm_to("right", grasp, rot, speed=0.1)
+        yield from self.grip("right", 0.0, 12)
+        yield from self.hold(6)
+        yield from self.arm_to("right", grasp + [0, 0, 0.015], rot, speed=0.08)
+        out = grasp + [0, 0, 0.015] - 0.15 * axis
+        yield from self.arm_to("right", out, rot, speed=0.15)
+        # Over the plate with the croissant's long axis along x, its centre above the plate centre, then a drop from
+        # where the wrist link clears the plate's rim.
+        ahead = -scene.CROISSANT_GRASP[0] - CROISSANT_GRASP_DEPTH  # croissant centre ahead of the gripper
+        clear = scene.PLATE_RIM_HEIGHT - scene.PLATE_FLOOR + mjcf.GRIPPER_LINK_RADIUS + 0.002
+        drop = self.to_base(sites("plate_centre").xpos) + [-ahead, 0.0, clear]
+        yield from self.arm_to("right", [out[0], drop[1], drop[2] + 0.1], SIDE_GRASP, speed=0.2)  # clear of the oven
+        yield from self.arm_to("right", drop + [0, 0, 0.1], SIDE_GRASP, speed=0.2)
+        yield from self.arm_to("right", drop, SIDE_GRASP, speed=0.08)
+        yield from self.grip("right", 1.0, 10)
+        yield from self.hold(4)
+        yield from self.arm_to("right", drop + [0, 0, 0.1], SIDE_GRASP, speed=0.12)
+        # The plate by its rims, both arms (the right one straight from above the plate, clear of the oven).
+        rims = {side: self.to_base(sites(f"plate_rim_{side}").xpos) for side in ("left", "right")}
+        rot = pitched_grasp(0.0)
         back = np.array([-0.08 * math.cos(GRASP_PITCH), 0.0, 0.08 * math.sin(GRASP_PITCH)])
-        yield from self.arms_to({s_: (self.to_base(p) + back, rot) for s_, p in rims.items()})
-        yield from self.arms_to({s_: (self.to_base(p) + [0, 0, -0.006], rot) for s_, p in rims.items()}, speed=0.08)
+        yield from self.arms_to({s_: (p + back, rot) for s_, p in rims.items()})
+        yield from self.arms_to({s_: (p + [0, 0, PLATE_GRASP_DZ], rot) for s_, p in rims.items()}, speed=0.08)
         yield from self.grip_both(0.0, 15)
         yield from self.hold(8)
-        yield from self.arms_to({s_: (self.to_base(p) + [0, 0, 0.08], rot) for s_, p in rims.items()}, speed=0.1)
-        yield from self.go_to_table(dining_pose)
+        yield from self.arms_to({s_: (p + [0, 0, PLATE_LIFT], rot) for s_, p in rims.items()}, speed=0.1)
+
+    def _place_plate(self) -> Iterator[np.ndarray]:
+        """Both arms carry the held plate over the mat centre, lower it, release and retract."""
+        sites = self.sim.data.site
+        rot = pitched_grasp(0.0)
         mat_b = self.to_base(sites("dining_mat").xpos)
-        plate_b = self.to_base(sites("plate_centre").xpos)
-        shift = mat_b - plate_b
+        shift = mat_b - self.to_base(sites("plate_centre").xpos)
         shift[2] = 0.0
         cur = {s_: self.ee_pose(s_)[:3, 3] for s_ in ("left", "right")}
         yield from self.arms_to({s_: (cur[s_] + shift, rot) for s_ in cur}, speed=0.1)
-        drop = self.to_base(sites("plate_centre").xpos)[2] - (mat_b[2] + 0.008)
+        drop = self.to_base(sites("plate_centre").xpos)[2] - (mat_b[2] + scene.PLATE_FLOOR)
         yield from self.arms_to({s_: (cur[s_] + shift - [0, 0, drop - 0.003], rot) for s_ in cur}, speed=0.06)
         yield from self.grip_both(1.0, 15)
         yield from self.hold(5)
         yield from self.arms_to({s_: (self.ee_pose(s_)[:3, 3] + [0, 0, 0.1], rot) for s_ in cur}, speed=0.12)
         for s_ in ("left", "right"):
             yield from self.arm_joints_to(s_, READY_ARM, 25)
-        yield from self.hold(15)
 
     def _yaw_of(self, body: str) -> float:
         """Yaw of an object's x axis (its long axis) in the base frame."""
         xmat = self.sim.data.body(body).xmat.reshape(3, 3)
         return _wrap(math.atan2(xmat[1, 0], xmat[0, 0]) - self.sim.base_pose()[2])
 
-    def pick_pitched(self, side: str, world_pos: np.ndarray, yaw: float, dz: float) -> Iterator[np.ndarray]:
-        """Pitched grasp along an object's long (x) axis at ``yaw`` in the base frame, then lift."""
-        rot = _pitched_grasp(yaw)
+    def pick_pitched(
+        self, side: str, world_pos: np.ndarray, yaw: float, dz: float, lift: float
+    ) -> Iterator[np.ndarray]:
+        """Pitched grasp along an object's long (x) axis at ``yaw`` in the base frame, then lift by ``lift``."""
+        rot = pitched_grasp(yaw, UTENSILS_PITCH)
         target = self.to_base(world_pos) + [0, 0, dz]
         yield from self.grip(side, 1.0, 3)
         yield from self.arm_to(side, target - 0.1 * rot[:, 0], rot)
         yield from self.arm_to(side, target, rot, speed=0.1)
         yield from self.grip(side, 0.0, 12)
         yield from self.hold(6)
-        yield from self.arm_to(side, target + [0, 0, 0.15], rot, speed=0.12)
+        yield from self.arm_to(side, target + [0, 0, lift], rot, speed=0.12)
 
     def place_pitched(self, side: str, world_pos: np.ndarray, yaw: float) -> Iterator[np.ndarray]:
         """Carry the held object above a world point, lower it, release, and retract the arm."""
-        rot = _pitched_grasp(yaw)
+        rot = pitched_grasp(yaw, UTENSILS_PITCH)
         target = self.to_base(world_pos)
         yield from self.arm_to(side, target + [0, 0, 0.12], rot, speed=0.2)
         yield from self.arm_to(side, target, rot, speed=0.08)
@@ -444,9 +496,3 @@ class ScriptedExpert:
         yield from self.drive_straight(standoff)
         yield from self.turn_to(th, tol=0.01)
         yield from self.hold(5)
-
-
-def _pitched_grasp(yaw: float) -> np.ndarray:
-    """Gripper approaching along the base-frame direction ``yaw``, pitched down by :data:`GRASP_PITCH`, fingers
-    closing horizontally across it (a straight top-down grasp is beyond the inverted arm's wrist limit)."""
-    return rot_z(yaw) @ rot_y(GRASP_PITCH) @ SIDE_GRASP

@@ -16,10 +16,21 @@ from lerobot_emma.embodiment import rig as rig_lib
 from lerobot_emma.embodiment import viperx as vx
 from lerobot_emma.envs import mjcf
 
-__all__ = ["GRASP_DEPTH", "SIDE_GRASP", "ArmIK", "default_arm_ik", "rot_x", "rot_y", "rot_z"]
+__all__ = [
+    "GRASP_DEPTH",
+    "GRASP_PITCH",
+    "SIDE_GRASP",
+    "ArmIK",
+    "default_arm_ik",
+    "pitched_grasp",
+    "rot_x",
+    "rot_y",
+    "rot_z",
+]
 
 SIDE_GRASP = np.diag([1.0, -1.0, -1.0])  # ee x forward (approach), fingers closing along base y, horizontal
 GRASP_DEPTH = 0.015  # m the gripper reaches past a grasp point: the object sits mid-pad (ee is near the tips)
+GRASP_PITCH = np.radians(55.0)  # pitch of the table-top grasps
 _IK: list[ArmIK] = []
 
 
@@ -39,6 +50,12 @@ def rot_z(a: float) -> np.ndarray:
     """Rotation about z by ``a`` rad."""
     c, s = np.cos(a), np.sin(a)
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def pitched_grasp(yaw: float, pitch: float = GRASP_PITCH) -> np.ndarray:
+    """Gripper approaching along the base-frame direction ``yaw``, pitched down by ``pitch``, fingers closing
+    horizontally across it (a straight top-down grasp is beyond the inverted arm's wrist limit)."""
+    return rot_z(yaw) @ rot_y(pitch) @ SIDE_GRASP
 
 
 class ArmIK:

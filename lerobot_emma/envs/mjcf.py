@@ -83,7 +83,8 @@ _LINK_NAMES: tuple[str, ...] = (
 _BASE_LINK_MASS = 0.97
 _LINK_MASSES: tuple[float, ...] = (0.80, 0.79, 0.32, 0.41, 0.12, 0.35)
 _FINGER_MASS = 0.016
-_LINK_RADII: tuple[float, ...] = (0.045, 0.035, 0.03, 0.03, 0.03, 0.02)
+GRIPPER_LINK_RADIUS = 0.02  # the gripper link's collision capsule, on the approach axis behind the fingers
+_LINK_RADII: tuple[float, ...] = (0.045, 0.035, 0.03, 0.03, 0.03, GRIPPER_LINK_RADIUS)
 # Position-servo gains per arm joint (Nm/rad), joint damping (Nm s/rad) and rotor armature (kg m^2).
 _KP: tuple[float, ...] = (200.0, 400.0, 300.0, 100.0, 100.0, 40.0)
 _DAMPING: tuple[float, ...] = (10.0, 20.0, 15.0, 5.0, 5.0, 2.0)

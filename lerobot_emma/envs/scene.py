@@ -18,9 +18,11 @@ Names (the contract with ``tasks.py``, the expert, the simulated person in ``ler
                 ``office_chair_grasp_<side>``) on five ball casters (child bodies ``office_chair_caster<i>``
                 with ball joints: it rolls and turns on the floor by friction), push_chair.
     table_service  free bodies ``utensils`` (a wrapped bundle, long axis = body x; site ``utensils_grasp``
-                at its near end), ``croissant`` (long axis = body x; ``croissant_grasp``), ``plate``
-                (sites ``plate_centre``, ``plate_rim_left``, ``plate_rim_right`` on top of the rim wall,
-                pinched bimanually).
+                at its near end), ``croissant_<i>`` (:data:`CROISSANTS`, long axis = body x; site
+                ``croissant_<i>_grasp`` at its near end), ``plate`` (sites ``plate_centre``, ``plate_rim_left``,
+                ``plate_rim_right`` on top of the rim wall, pinched bimanually); static body ``oven`` (open
+                front toward -x, no door: rack, roof, back and side walls ``oven_<part>``; site ``oven_opening``
+                at the rack's front edge, centred) holding the croissants in two rows of two.
     person      mocap bodies ``person`` (torso, legs, head, left arm; site ``person_head`` at eye height,
                 x forward), ``person_right_hand`` and ``person_left_hand`` (a hand sphere with its forearm,
                 geom ``person_<side>_hand_geom``; site ``person_<side>_hand`` at the palm and
@@ -46,6 +48,7 @@ import numpy as np
 from lerobot_emma.envs import mjcf
 
 __all__ = [
+    "CROISSANTS",
     "GLASS_GRASP_HEIGHT",
     "MAT_HALF",
     "PERSON_HAND_OFFSET",
@@ -68,6 +71,17 @@ PERSON_HAND_OFFSET = np.array([0.38, -0.22, 1.02])  # right palm in the person f
 PERSON_GRASP_AHEAD = 0.06  # the grasp site sits this far ahead of the palm
 PLATE_RADIUS = 0.1
 PLATE_RIM_HEIGHT = 0.04
+PLATE_FLOOR = 0.008  # top of the plate's floor above its base
+CROISSANT_HALF = (0.05, 0.025, 0.025)  # collision box half sizes (long axis x)
+# Grasp site 1.5 cm in from the near end, above the centre: a horizontal gripper's wrist link clears the rack.
+CROISSANT_GRASP = (-CROISSANT_HALF[0] + 0.015, 0.0, 0.01)
+UTENSILS_HALF = (0.09, 0.016, 0.016)
+UTENSILS_GRASP_X = -0.055  # grasp site on the bundle's long axis, toward its near end
+CROISSANTS = tuple(f"croissant_{i}" for i in range(4))  # in the oven: front row (0, 1), back row (2, 3)
+OVEN_INNER = (0.29, 0.26, 0.12)  # interior depth (x), width (y), height above the rack (m)
+OVEN_WALL = 0.01
+OVEN_RACK = 0.015  # rack thickness: the croissants lie this far above the table top
+OVEN_SLOTS = ((0.07, -0.06), (0.07, 0.06), (0.19, -0.06), (0.19, 0.06))  # croissant centres from the opening (x, y)
 # Office chair (push_chair), in the chair frame (x toward its front, z up from the floor).
 CHAIR_SEAT = (0.23, 0.23, 0.03, 0.48)  # seat half sizes (x, y, z) and centre height
 CHAIR_BACK_FRONT = -0.17  # x of the backrest's front face
@@ -89,6 +103,7 @@ class SceneLayout:
     mats: dict[str, tuple[float, float]] = field(default_factory=dict)  # name -> centre (x, y) on a table
     objects: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> (x, y, yaw) on a table
     person: tuple[float, float, float] | None = None  # (x, y, yaw) of the person, or no person
+    oven: tuple[float, float] | None = None  # (x, y) of the open oven's rack front edge on a table, or no oven
     robot: tuple[float, float, float] = (0.0, 0.0, 0.0)  # initial base pose
 
 
@@ -185,30 +200,30 @@ def _add_glass(world: ET.Element, x: float, y: float) -> None:
 
 
 def _add_utensils(world: ET.Element, x: float, y: float, yaw: float) -> None:
-    body = _free_body(world, "utensils", x, y, TABLE_HEIGHT + 0.016, yaw)
+    body = _free_body(world, "utensils", x, y, TABLE_HEIGHT + UTENSILS_HALF[2], yaw)
     _sub(
         body,
         "geom",
         {**_WORLD, "condim": "4"},
         name="utensils_geom",
         type="box",
-        size="0.09 0.016 0.016",
+        size=_f(*UTENSILS_HALF),
         mass="0.08",
         rgba="0.95 0.95 0.9 1",
     )
-    _sub(body, "site", name="utensils_grasp", pos="-0.055 0 0", size="0.005", group="4")  # near end, x toward robot
+    _sub(body, "site", name="utensils_grasp", pos=_f(UTENSILS_GRASP_X, 0, 0), size="0.005", group="4")
 
 
-def _add_croissant(world: ET.Element, x: float, y: float, yaw: float) -> None:
-    body = _free_body(world, "croissant", x, y, TABLE_HEIGHT + 0.02, yaw)
+def _add_croissant(world: ET.Element, name: str, x: float, y: float, yaw: float, z: float) -> None:
+    body = _free_body(world, name, x, y, z + CROISSANT_HALF[2], yaw)
     # A box collides (an ellipsoid rocks on flat ground); the ellipsoid is what the cameras see.
     _sub(
         body,
         "geom",
         {**_WORLD, "condim": "4"},
-        name="croissant_geom",
+        name=f"{name}_geom",
         type="box",
-        size="0.05 0.025 0.02",
+        size=_f(*CROISSANT_HALF),
         mass="0.05",
         rgba="0.85 0.6 0.25 0",
     )
@@ -216,13 +231,34 @@ def _add_croissant(world: ET.Element, x: float, y: float, yaw: float) -> None:
         body,
         "geom",
         _VISUAL,
-        name="croissant_visual",
+        name=f"{name}_visual",
         type="ellipsoid",
-        size="0.06 0.03 0.02",
+        size=_f(CROISSANT_HALF[0] + 0.01, CROISSANT_HALF[1] + 0.005, CROISSANT_HALF[2]),
         mass="0",
         rgba="0.85 0.6 0.25 1",
     )
-    _sub(body, "site", name="croissant_grasp", pos="0 0 0", size="0.005", group="4")
+    _sub(body, "site", name=f"{name}_grasp", pos=_f(*CROISSANT_GRASP), size="0.005", group="4")
+
+
+def _add_oven(world: ET.Element, x: float, y: float) -> None:
+    """Open oven on a table: (x, y) is the centre of the rack's front edge; the opening faces -x."""
+    body = _sub(world, "body", name="oven", pos=_f(x, y, TABLE_HEIGHT))
+    oven = {**_WORLD, "rgba": "0.25 0.25 0.27 1"}
+    (depth, width, height), w = OVEN_INNER, OVEN_WALL
+    hd, hw = depth / 2 + w / 2, width / 2 + w
+    parts = {
+        "rack": ((depth / 2, 0, OVEN_RACK / 2), (depth / 2, width / 2, OVEN_RACK / 2)),
+        "roof": ((hd, 0, OVEN_RACK + height + w / 2), (hd, hw, w / 2)),
+        "back": ((depth + w / 2, 0, (OVEN_RACK + height) / 2), (w / 2, hw, (OVEN_RACK + height) / 2)),
+    }
+    for side, sy in (("left", 1.0), ("right", -1.0)):
+        parts[f"{side}_wall"] = (
+            (hd, sy * (width / 2 + w / 2), (OVEN_RACK + height) / 2),
+            (hd, w / 2, (OVEN_RACK + height) / 2),
+        )
+    for part, (pos, size) in parts.items():
+        _sub(body, "geom", oven, name=f"oven_{part}", type="box", size=_f(*size), pos=_f(*pos))
+    _sub(body, "site", name="oven_opening", pos=_f(0, 0, OVEN_RACK), size="0.01", group="4")
 
 
 def _add_plate(world: ET.Element, x: float, y: float) -> None:
@@ -234,8 +270,8 @@ def _add_plate(world: ET.Element, x: float, y: float) -> None:
         plate,
         name="plate_floor",
         type="cylinder",
-        size=_f(PLATE_RADIUS, 0.004),
-        pos="0 0 0.004",
+        size=_f(PLATE_RADIUS, PLATE_FLOOR / 2),
+        pos=_f(0, 0, PLATE_FLOOR / 2),
         mass="0.2",
     )
     n = 16
@@ -253,7 +289,7 @@ def _add_plate(world: ET.Element, x: float, y: float) -> None:
             euler=_f(0, 0, a),
             mass="0.01",
         )
-    _sub(body, "site", name="plate_centre", pos="0 0 0.008", size="0.005", group="4")
+    _sub(body, "site", name="plate_centre", pos=_f(0, 0, PLATE_FLOOR), size="0.005", group="4")
     for side, sy in (("left", 1.0), ("right", -1.0)):
         _sub(
             body,
@@ -400,6 +436,15 @@ def _add_person(world: ET.Element, person: tuple[float, float, float]) -> None:
         )
 
 
+def _rest_height(layout: SceneLayout, x: float, y: float) -> float:
+    """Height of the surface an object at (x, y) rests on: the oven's rack inside the oven, else the table top."""
+    if layout.oven is not None:
+        ox, oy = layout.oven
+        if 0.0 <= x - ox <= OVEN_INNER[0] and abs(y - oy) <= OVEN_INNER[1] / 2:
+            return TABLE_HEIGHT + OVEN_RACK
+    return TABLE_HEIGHT
+
+
 def build_scene_xml(layout: SceneLayout, geometry: mjcf.SimRobotGeometry | None = None) -> str:
     """MJCF of the robot plus the layout's tables, mats, objects and person."""
     root = mjcf.emma_robot_element(geometry)
@@ -412,10 +457,15 @@ def build_scene_xml(layout: SceneLayout, geometry: mjcf.SimRobotGeometry | None 
     adders = {
         "wine_glass": lambda x, y, yaw: _add_glass(world, x, y),
         "utensils": lambda x, y, yaw: _add_utensils(world, x, y, yaw),
-        "croissant": lambda x, y, yaw: _add_croissant(world, x, y, yaw),
+        **{
+            name: lambda x, y, yaw, name=name: _add_croissant(world, name, x, y, yaw, _rest_height(layout, x, y))
+            for name in CROISSANTS
+        },
         "plate": lambda x, y, yaw: _add_plate(world, x, y),
         "office_chair": lambda x, y, yaw: _add_office_chair(world, x, y, yaw),
     }
+    if layout.oven is not None:
+        _add_oven(world, *layout.oven)
     for name, (x, y, yaw) in layout.objects.items():
         if name not in adders:
             raise ValueError(f"unknown scene object {name!r}; known: {sorted(adders)}")

@@ -101,6 +101,13 @@ class EmmaSimulation:
             out.append(float(vx.gripper_opening_from_finger_position(self.data.qpos[self._finger_qpos[side][0]])))
         return np.array(out)
 
+    def commanded_joints(self) -> np.ndarray:
+        """The 14 joint targets the servos hold now (grippers as openings): what a command continues from."""
+        joints = self.data.ctrl[self._ctrl].copy()
+        for i in schema.GRIPPER_INDICES:
+            joints[i] = vx.gripper_opening_from_finger_position(joints[i])
+        return joints
+
     def base_pose(self) -> np.ndarray:
         """Odometry pose (x, y, heading) of the base."""
         return self.data.qpos[self._base_qpos].copy()

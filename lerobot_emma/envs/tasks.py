@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 
 from lerobot_emma.envs import scene
-from lerobot_emma.envs.ik import GRASP_DEPTH, SIDE_GRASP, default_arm_ik
-from lerobot_emma.envs.sim import READY_JOINTS, EmmaSimulation, _subtree_bodies
+from lerobot_emma.envs.ik import GRASP_DEPTH, SIDE_GRASP, default_arm_ik, pitched_grasp, rot_z
+from lerobot_emma.envs.sim import READY_ARM, READY_JOINTS, EmmaSimulation, _subtree_bodies
 
 __all__ = [
     "CARRY_EE",
@@ -37,6 +37,7 @@ __all__ = [
     "HANDOVER_RADIUS",
     "HANDOVER_SEGMENTS",
     "PERSON_SAFE_DISTANCE",
+    "TABLE_SERVICE_SEGMENTS",
     "TASKS",
     "HandoverWine",
     "TableService",
@@ -58,6 +59,22 @@ HANDOVER_PRESENT = (0.6, 0.1)  # where the glass is presented to the person's ha
 # stands where a mobile approach ends, facing the person (robot pose sampled around it).
 HANDOVER_SEGMENTS = ("pick", "handover")
 HANDOVER_STANCE_NOISE = (0.08, 0.08, 0.15)  # uniform half ranges of the handover segment's robot pose (m, m, rad)
+# table_service: how the expert grasps and carries (shared with the held starts of the static segments).
+UTENSILS_PITCH = math.radians(45.0)  # the utensils' grasp pitch: it can still lift them UTENSILS_LIFT
+UTENSILS_GRASP_DZ = 0.01  # gripper above the utensils' grasp site when it closes (m)
+UTENSILS_LIFT = 0.08  # carry height of the utensils above where they were picked
+PLATE_GRASP_DZ = -0.006  # grippers relative to the plate's rim sites when they close
+PLATE_LIFT = 0.08  # grippers above the rim sites while carrying the plate
+CROISSANT_GRASP_DEPTH = 0.005  # gripper past the croissant's grasp site (its finger bar clears the near end)
+CARRY_FRACTION = 0.75  # carry_plate: lifted this fraction of the carry height
+# The arm-only segments: name -> (stages of the whole task done before it, the segment's stages).
+TABLE_SERVICE_SEGMENTS: dict[str, tuple[int, tuple[str, ...]]] = {
+    "utensils": (0, ("pick_utensils",)),
+    "utensils_place": (1, ("place_utensils",)),
+    "croissant": (2, ("pick_croissant", "place_croissant", "pick_plate", "carry_plate")),
+    "plate_place": (5, ("place_plate",)),
+}
+TABLE_STANCE_NOISE = (0.05, 0.05, 0.1)  # uniform half ranges of a table_service segment's robot pose (m, m, rad)
 
 
 @dataclass
@@ -247,34 +264,10 @@ class HandoverWine(Task):
         joints = READY_JOINTS.copy()
         if self.segment != "handover":
             return joints
-        m, d = sim.model, sim.data
         ee = np.array([CARRY_EE[0], -CARRY_EE[1], scene.TABLE_HEIGHT + scene.GLASS_GRASP_HEIGHT + CARRY_EE[2]])
-        q, err = default_arm_ik().solve("right", ee, SIDE_GRASP, joints[7:13], iters=200)
-        if err > 2e-3:
-            raise RuntimeError(f"handover start: IK of the carry pose missed by {err:.4f} m")
-        joints[7:13], joints[13] = q, 1.0
-        sim.set_joints(joints)
-        x, y, th = sim.base_pose()
-        c, s = math.cos(th), math.sin(th)
+        joints[7:13] = _carry_ik("right", ee, SIDE_GRASP)
         stem = ee - (GRASP_DEPTH, 0.0, scene.GLASS_GRASP_HEIGHT)  # the glass body's origin is its foot
-        joint = m.joint("wine_glass_joint")
-        qpos, dof = joint.qposadr[0], joint.dofadr[0]
-        d.qpos[qpos : qpos + 3] = (x + c * stem[0] - s * stem[1], y + s * stem[0] + c * stem[1], stem[2])
-        d.qpos[qpos + 3 : qpos + 7] = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
-        d.qvel[dof : dof + 6] = 0.0
-        mujoco.mj_forward(m, d)
-        glass = m.body("wine_glass").id
-        joints[13] = 0.0
-        hold = np.concatenate([joints, [0.0, 0.0]])
-        m.body_gravcomp[glass] = 1.0
-        try:
-            for _ in range(15):
-                sim.apply(hold)
-        finally:
-            m.body_gravcomp[glass] = 0.0
-        if not all(sim.pad_contact("right", self._obj_geoms["wine_glass"])):
-            raise RuntimeError("handover start: the right gripper did not close on the glass")
-        return joints
+        return _close_on(sim, joints, ("right",), {"wine_glass": _pose(stem, 0.0)})
 
     def reset(self, sim: EmmaSimulation) -> TaskStatus:
         st = super().reset(sim)
@@ -369,36 +362,115 @@ class HandoverWine(Task):
 
 
 class TableService(Task):
-    """Utensils to the left of the dining mat, croissant onto the plate, plate to the mat centre."""
+    """Utensils left of the dining mat, a croissant from the oven onto the plate, the plate to the mat centre.
+
+    Static layouts (:data:`TABLE_SERVICE_SEGMENTS`, one per seed, drawn from its RNG) are the four arm-only
+    segments between the mobile task's drives, the robot where the mobile expert stands at that table, perturbed
+    by :data:`TABLE_STANCE_NOISE`:
+
+    * ``utensils``: stage ``pick_utensils``;
+    * ``utensils_place``: the utensils start in the left gripper at the dining table; ``place_utensils``;
+    * ``croissant``: the utensils already served; ``pick_croissant``, ``place_croissant``, ``pick_plate``,
+      ``carry_plate`` (held :data:`PLATE_LIFT` up by both grippers);
+    * ``plate_place``: the plate, a croissant on it, starts held by both grippers at the dining table; ``place_plate``.
+    """
 
     name = "table_service"
-    description = "Set the dining table: utensils left of the mat, croissant on the plate, plate on the mat."
+    description = (
+        "Set the dining table: utensils left of the mat, a croissant from the oven on the plate, plate on the mat."
+    )
     stages = ("pick_utensils", "place_utensils", "pick_croissant", "place_croissant", "pick_plate", "place_plate")
-    objects = ("utensils", "croissant", "plate", "wine_glass")
+    objects = ("utensils", "plate", "wine_glass", *scene.CROISSANTS)
     layout_tables = ("kitchen_table", "dining_table")
     kitchen = (1.0, 0.0)
     dining = (1.0, -2.0)
+    kitchen_stance = (0.1, 0.0, 0.0)  # the robot's start, where it serves the kitchen table from
+    dining_stance = (0.1, -2.0, 0.0)  # the same place relative to the dining table
+    segment: str | None = None  # the static layout's segment of this episode; None: the whole task
 
     def sample_layout(self, rng: np.random.Generator) -> scene.SceneLayout:
         mat = (0.8, self.dining[1])
         corner = (mat[0] + 0.09 + rng.uniform(-0.01, 0.01), mat[1] - 0.16 + rng.uniform(-0.01, 0.01))
+        # The oven's left front croissant sits about in front of the right arm's mount.
+        oven = (0.7 + rng.uniform(-0.02, 0.02), -0.34 + rng.uniform(-0.01, 0.01))
+        objects = {
+            "plate": (0.8 + rng.uniform(-0.03, 0.03), 0.1 + rng.uniform(-0.02, 0.02), 0.0),
+            "utensils": (0.7 + rng.uniform(-0.03, 0.03), 0.33 + rng.uniform(-0.03, 0.03), rng.uniform(-0.2, 0.2)),
+            "wine_glass": (*corner, 0.0),
+        }
+        for name, (sx, sy) in zip(scene.CROISSANTS, scene.OVEN_SLOTS, strict=True):
+            jx, jy = rng.uniform(-0.005, 0.005, 2)
+            objects[name] = (oven[0] + sx + jx, oven[1] + sy + jy, rng.uniform(-0.1, 0.1))
+        self._kitchen_objects = dict(objects)  # where a held start's objects were picked from
+        robot = self.kitchen_stance
+        self.segment = None
+        if self.static:
+            self.segment = list(TABLE_SERVICE_SEGMENTS)[int(rng.integers(len(TABLE_SERVICE_SEGMENTS)))]
+            stance = self.dining_stance if self.segment.endswith("_place") else self.kitchen_stance
+            robot = tuple(float(v) for v in np.add(stance, rng.uniform(-1, 1, 3) * TABLE_STANCE_NOISE))
+            if self.segment in ("croissant", "plate_place"):  # the utensils were served on the first trip
+                objects["utensils"] = (*self.utensils_place_xy(mat), 0.0)
         return scene.SceneLayout(
             tables={"kitchen_table": self.kitchen, "dining_table": self.dining},
             mats={"dining_mat": mat},
-            objects={
-                "plate": (0.8 + rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0.0),
-                "utensils": (0.7 + rng.uniform(-0.03, 0.03), 0.3 + rng.uniform(-0.03, 0.03), rng.uniform(-0.2, 0.2)),
-                "croissant": (0.7 + rng.uniform(-0.03, 0.03), -0.3 + rng.uniform(-0.03, 0.03), rng.uniform(-0.2, 0.2)),
-                "wine_glass": (*corner, 0.0),
-            },
-            person=None,
-            robot=(0.1, 0.0, 0.0),
+            objects=objects,
+            oven=oven,
+            robot=robot,
         )
 
+    @staticmethod
+    def utensils_place_xy(mat: tuple[float, float]) -> tuple[float, float]:
+        """Where the expert lays the utensils down: left of the mat, along the robot's x."""
+        return mat[0] - 0.05, mat[1] + scene.MAT_HALF[1] + 0.08
+
+    # ------------------------------------------------------------------ held starts
+    def arrange(self, sim: EmmaSimulation) -> np.ndarray:
+        """Held starts: the objects in the gripper(s) where the mobile expert's grasp and lift at the kitchen table
+        leave them (same base-frame poses), each gripper closed on them while they are weightless."""
+        joints = READY_JOINTS.copy()
+        if self.segment == "utensils_place":
+            x, y, yaw = self._kitchen_objects["utensils"]
+            body = _base_frame_xy((x, y), self.kitchen_stance)
+            grasp = body + _yaw_vec(yaw) * scene.UTENSILS_GRASP_X
+            z = scene.TABLE_HEIGHT + scene.UTENSILS_HALF[2]
+            on_table = _pose(np.array([*body, z]), yaw)
+            joints[0:6], carry = _grasp_and_lift(
+                "left",
+                _pose(np.array([*grasp, z + UTENSILS_GRASP_DZ]), yaw, pitched_grasp(yaw, UTENSILS_PITCH)),
+                on_table,
+                UTENSILS_LIFT,
+            )
+            return _close_on(sim, joints, ("left",), {"utensils": carry})
+        if self.segment == "plate_place":
+            x, y, _ = self._kitchen_objects["plate"]
+            plate = np.array([*_base_frame_xy((x, y), self.kitchen_stance), scene.TABLE_HEIGHT])
+            on_table = _pose(plate, 0.0)
+            for side, sy in (("left", 1.0), ("right", -1.0)):
+                rim = plate + (0.0, sy * scene.PLATE_RADIUS, scene.PLATE_RIM_HEIGHT + PLATE_GRASP_DZ)
+                arm = slice(0, 6) if side == "left" else slice(7, 13)
+                joints[arm], carry = _grasp_and_lift(
+                    side, _pose(rim, 0.0, pitched_grasp(0.0)), on_table, PLATE_LIFT - PLATE_GRASP_DZ
+                )
+            croissant = carry @ _pose(np.array([0.0, 0.0, scene.PLATE_FLOOR + scene.CROISSANT_HALF[2] + 0.001]), 0.0)
+            return _close_on(sim, joints, ("left", "right"), {"plate": carry, scene.CROISSANTS[0]: croissant})
+        return joints
+
+    # ------------------------------------------------------------------ episode
     def reset(self, sim: EmmaSimulation) -> TaskStatus:
-        st = super().reset(sim)
+        super().reset(sim)
         self._mat = sim.data.site("dining_mat").xpos.copy()
-        return st
+        self._progress = 0  # stages of the whole task reached
+        self._croissant: str | None = None  # the croissant being served
+        if self.segment is not None:
+            first, stages = TABLE_SERVICE_SEGMENTS[self.segment]
+            self._progress = first
+            self.status = TaskStatus(stages)
+            if self.segment == "utensils_place":
+                self._carried["utensils"] = 0
+            if self.segment == "plate_place":
+                self._croissant = scene.CROISSANTS[0]
+                self._carried["plate"] = 0
+        return self.status
 
     def utensils_placed(self) -> bool:
         p = self.obj_pos("utensils")
@@ -411,7 +483,9 @@ class TableService(Task):
         )
 
     def croissant_on_plate(self) -> bool:
-        c, p = self.obj_pos("croissant"), self.obj_pos("plate")
+        if self._croissant is None:
+            return False
+        c, p = self.obj_pos(self._croissant), self.obj_pos("plate")
         return bool(np.hypot(*(c[:2] - p[:2])) < scene.PLATE_RADIUS - 0.01 and 0.0 < c[2] - p[2] < 0.06)
 
     def plate_placed(self) -> bool:
@@ -424,45 +498,133 @@ class TableService(Task):
         )
 
     def _check(self, st: TaskStatus) -> None:
-        for name in ("utensils", "croissant", "plate"):
+        for name in ("utensils", "plate", *scene.CROISSANTS):
             if self._fallen(name):
                 return
         glass = self.obj_pos("wine_glass")
         if not self.obj_upright("wine_glass") or np.hypot(*(glass[:2] - self._start["wine_glass"][:2])) > 0.03:
             st.failure = "glass_disturbed"
             return
+        k = self._progress
         on_table = {
-            "utensils": st.reached >= 2 or self.utensils_placed(),
-            "croissant": self.croissant_on_plate(),
-            "plate": st.reached >= 6 or self.plate_placed() or self._held_plate_bimanual(),
+            "utensils": k >= 2 or self.utensils_placed(),
+            "plate": k >= 6 or self.plate_placed() or self._held_plate_bimanual(),
         }
-        for name in ("utensils", "croissant", "plate"):
-            if not self._track_carry(name, on_table[name]):
+        if self._croissant is not None:
+            on_table[self._croissant] = self.croissant_on_plate()
+        for name, ok in on_table.items():
+            if not self._track_carry(name, ok):
                 return
-        if st.reached == 0 and self._picked("utensils"):
-            st.reached = 1
-        if st.reached == 1 and self.utensils_placed():
-            st.reached = 2
-        if st.reached == 2 and self._picked("croissant"):
-            st.reached = 3
-        if st.reached == 3 and self.croissant_on_plate() and self.held("croissant") is None:
-            st.reached = 4
-            self._carried.pop("croissant", None)
-        if (
-            st.reached == 4
-            and self._held_plate_bimanual()
-            and self.obj_pos("plate")[2] > (self._start["plate"][2] + LIFT_HEIGHT)
-        ):
-            st.reached = 5
+        if k == 0 and self._picked("utensils"):
+            k = 1
+        if k == 1 and self.utensils_placed():
+            k = 2
+        if k == 2:
+            self._croissant = next((c for c in scene.CROISSANTS if self._picked(c)), None)
+            k = 3 if self._croissant is not None else 2
+        if k == 3 and self.croissant_on_plate() and self.held(self._croissant) is None:
+            k = 4
+            self._carried.pop(self._croissant, None)
+        if k == 4 and self._held_plate_bimanual() and self.obj_pos("plate")[2] > self._start["plate"][2] + LIFT_HEIGHT:
+            k = 5
             self._carried["plate"] = 0
-        if st.reached in (4, 5) and not self.croissant_on_plate():
-            st.failure, st.info["dropped"] = "dropped", "croissant"
-        if st.reached == 5 and self.plate_placed():
-            st.reached = 6
+        if k in (4, 5) and not self.croissant_on_plate():
+            st.failure, st.info["dropped"] = "dropped", self._croissant
+            return
+        if k == 5 and self.plate_placed():
+            k = 6
+        self._progress = k
+        self._set_reached(st)
+
+    def _set_reached(self, st: TaskStatus) -> None:
+        """The status's stages from the whole task's progress (a segment's share of it, then ``carry_plate``)."""
+        if self.segment is None:
+            st.reached = self._progress
+            return
+        first, stages = TABLE_SERVICE_SEGMENTS[self.segment]
+        carry = stages[-1] == "carry_plate"
+        done = min(self._progress - first, len(stages) - carry)
+        if carry and done == len(stages) - 1:
+            lifted = self.obj_pos("plate")[2] - self._start["plate"][2]
+            done += self._held_plate_bimanual() and lifted > CARRY_FRACTION * PLATE_LIFT
+        st.reached = max(st.reached, int(done))
 
     def _held_plate_bimanual(self) -> bool:
         geoms = self._obj_geoms["plate"]
         return any(self.sim.pad_contact("left", geoms)) and any(self.sim.pad_contact("right", geoms))
+
+
+def _yaw_vec(yaw: float) -> np.ndarray:
+    return np.array([math.cos(yaw), math.sin(yaw)])
+
+
+def _base_frame_xy(xy: tuple[float, float], pose: tuple[float, float, float]) -> np.ndarray:
+    """A world (x, y) in the frame of a robot base at ``pose``."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    dx, dy = xy[0] - pose[0], xy[1] - pose[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy])
+
+
+def _pose(position: np.ndarray, yaw: float, rotation: np.ndarray | None = None) -> np.ndarray:
+    """4x4 base-frame pose: at ``position``, rotated by ``rotation`` (default: ``yaw`` about z)."""
+    pose = np.eye(4)
+    pose[:3, :3] = rot_z(yaw) if rotation is None else rotation
+    pose[:3, 3] = position
+    return pose
+
+
+def _carry_ik(side: str, ee: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """Arm joints of a held start's carry pose (base frame)."""
+    q, err = default_arm_ik().solve(side, ee, rotation, READY_ARM, iters=200)
+    if err > 2e-3:
+        raise RuntimeError(f"held start: IK of the {side} arm at {np.round(ee, 3)} missed by {err:.4f} m")
+    return q
+
+
+def _grasp_and_lift(side: str, grasp: np.ndarray, obj: np.ndarray, lift: float) -> tuple[np.ndarray, np.ndarray]:
+    """The arm at ``grasp`` (a gripper pose), then lifted by ``lift`` in small IK steps as the expert's straight
+    move does; returns (arm joints, the held object's pose), the object rigid with the gripper from ``obj``."""
+    ik = default_arm_ik()
+    q = _carry_ik(side, grasp[:3, 3], grasp[:3, :3])
+    in_gripper = np.linalg.inv(ik.ee_in_base(side, q)) @ obj
+    for k in range(1, 21):
+        q, _ = ik.solve(side, grasp[:3, 3] + (0.0, 0.0, lift * k / 20), grasp[:3, :3], q, iters=20)
+    return q, ik.ee_in_base(side, q) @ in_gripper
+
+
+def _close_on(
+    sim: EmmaSimulation, joints: np.ndarray, sides: tuple[str, ...], poses: dict[str, np.ndarray]
+) -> np.ndarray:
+    """A held start: the arms at ``joints`` (grippers open), objects put at base-frame poses (4x4) between the
+    fingers, ``sides`` closed on the first object while the objects are weightless; returns the joint targets that
+    keep holding it."""
+    m, d = sim.model, sim.data
+    sim.set_joints(joints)
+    base = _pose(np.array([*sim.base_pose()[:2], 0.0]), float(sim.base_pose()[2]))
+    for name, pose in poses.items():
+        world = base @ pose
+        joint = m.joint(f"{name}_joint")
+        qpos, dof = joint.qposadr[0], joint.dofadr[0]
+        d.qpos[qpos : qpos + 3] = world[:3, 3]
+        mujoco.mju_mat2Quat(d.qpos[qpos + 3 : qpos + 7], world[:3, :3].flatten())
+        d.qvel[dof : dof + 6] = 0.0
+    mujoco.mj_forward(m, d)
+    joints = joints.copy()
+    for side in sides:
+        joints[6 if side == "left" else 13] = 0.0
+    bodies = [m.body(name).id for name in poses]
+    m.body_gravcomp[bodies] = 1.0
+    try:
+        for _ in range(15):
+            sim.apply(np.concatenate([joints, [0.0, 0.0]]))
+    finally:
+        m.body_gravcomp[bodies] = 0.0
+    held = next(iter(poses))
+    geoms = _body_geoms(m, held)
+    for side in sides:
+        if not all(sim.pad_contact(side, geoms)):
+            raise RuntimeError(f"held start: the {side} gripper did not close on the {held}")
+    return joints
 
 
 # ------------------------------------------------------------------------------------------ push chair

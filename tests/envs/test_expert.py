@@ -14,9 +14,10 @@ import pytest
 from lerobot_emma.embodiment import rig
 from lerobot_emma.embodiment import viperx as vx
 from lerobot_emma.envs.env import EmmaEnv
-from lerobot_emma.envs.expert import ScriptedExpert, _pitched_grasp
-from lerobot_emma.envs.ik import ArmIK
+from lerobot_emma.envs.expert import ScriptedExpert
+from lerobot_emma.envs.ik import ArmIK, pitched_grasp
 from lerobot_emma.envs.sim import READY_ARM, _subtree_bodies
+from lerobot_emma.envs.tasks import TABLE_SERVICE_SEGMENTS
 
 
 def _episode(env: EmmaEnv, seed: int, mode: str) -> tuple[dict, np.ndarray, np.ndarray]:
@@ -74,6 +75,9 @@ def test_mobile_expert_pushes_the_chair_in(seed: int) -> None:
     env.close()
 
 
+TABLE_SERVICE_SEGMENT_SEEDS = (0, 4, 2, 5)  # static layouts: utensils, utensils_place, croissant, plate_place
+
+
 def test_static_expert_keeps_the_base_still() -> None:
     env = EmmaEnv("handover_wine", static=True, render_cameras=False)
     segments = []
@@ -85,9 +89,13 @@ def test_static_expert_keeps_the_base_still() -> None:
     assert segments == ["pick", "handover"]
     env.close()
     env = EmmaEnv("table_service", static=True, render_cameras=False)
-    info, bases, _ = _episode(env, 0, "static")  # its arm-only segment: the utensils picked and held
-    assert info["stages_reached"] == 1 and not info["failure"], info
-    assert np.abs(bases - bases[0]).max() < 1e-9
+    segments = []
+    for seed in TABLE_SERVICE_SEGMENT_SEEDS:
+        info, bases, _ = _episode(env, seed, "static")
+        segments.append(env.task_def.segment)
+        assert info["is_success"], (seed, info)
+        assert np.abs(bases - bases[0]).max() < 1e-9
+    assert segments == list(TABLE_SERVICE_SEGMENTS)
     env.close()
 
 
@@ -125,7 +133,7 @@ def test_mink_ik_matches_table_forward_kinematics() -> None:
         assert err < 2e-3
         np.testing.assert_allclose(ik.ee_in_base(side, q)[:3, 3], target[:3, 3], atol=3e-3)
         assert vx.check_limits(q)
-    q, err = ik.solve("left", np.array([0.6, 0.3, 0.78]), _pitched_grasp(0.0), READY_ARM, iters=200)
+    q, err = ik.solve("left", np.array([0.6, 0.3, 0.78]), pitched_grasp(0.0), READY_ARM, iters=200)
     assert err < 2e-3  # the table-top grasp is within the wrist limits
     with pytest.raises(ValueError, match="side"):
         ik.solve("middle", np.zeros(3), np.eye(3), READY_ARM)

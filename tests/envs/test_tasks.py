@@ -11,10 +11,18 @@ import itertools
 import numpy as np
 import pytest
 
+from lerobot_emma.envs import scene
 from lerobot_emma.envs.env import EmmaEnv
 from lerobot_emma.envs.expert import ScriptedExpert
 from lerobot_emma.envs.sim import READY_ARM
-from lerobot_emma.envs.tasks import CARRY_EE, HANDOVER_PRESENT, HANDOVER_RADIUS, HANDOVER_STANCE_NOISE, make_task
+from lerobot_emma.envs.tasks import (
+    CARRY_EE,
+    HANDOVER_PRESENT,
+    HANDOVER_RADIUS,
+    HANDOVER_STANCE_NOISE,
+    TABLE_SERVICE_SEGMENTS,
+    make_task,
+)
 
 
 def _run_expert_until(env: EmmaEnv, expert: ScriptedExpert, reached: int, limit: int = 3000) -> dict:
@@ -98,6 +106,56 @@ def test_table_service_glass_disturbed_and_dropped_utensils(hold_command: np.nda
         _run_expert_until(env, expert, 1)  # utensils picked
         info = _open_grippers_and_wait(env, expert)
         assert info["failure"] == "dropped" and info["stage"] == "place_utensils"
+    finally:
+        env.close()
+
+
+def test_table_service_croissants_lie_in_the_open_oven() -> None:
+    """Four croissants on the oven's rack, two rows of two, inside its walls; the oven is part of the world."""
+    env = EmmaEnv("table_service", render_cameras=False)
+    try:
+        env.reset(seed=2)
+        d, m = env.sim.data, env.sim.model
+        opening = d.site("oven_opening").xpos
+        for name in scene.CROISSANTS:
+            rel = env.task_def.obj_pos(name) - opening
+            assert 0.0 < rel[0] - scene.CROISSANT_HALF[0] and rel[0] + scene.CROISSANT_HALF[0] < scene.OVEN_INNER[0]
+            assert abs(rel[1]) + scene.CROISSANT_HALF[1] < scene.OVEN_INNER[1] / 2
+            assert rel[2] == pytest.approx(scene.CROISSANT_HALF[2], abs=2e-3)  # resting on the rack
+        assert m.geom("oven_roof").id in env.task_def._static_geoms  # touching the oven is a collision
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize(("seed", "segment"), [(4, "utensils_place"), (5, "plate_place")])
+def test_table_service_held_starts_hold_until_the_grippers_open(seed: int, segment: str, hold_command) -> None:
+    """A held start holds its objects as the mobile expert carries them; holding still keeps them, opening drops."""
+    env = EmmaEnv("table_service", static=True, render_cameras=False)
+    try:
+        env.reset(seed=seed)
+        task = env.task_def
+        assert task.segment == segment and task.status.stages == TABLE_SERVICE_SEGMENTS[segment][1]
+        held = "utensils" if segment == "utensils_place" else "plate"
+        hold = np.concatenate([env.sim.commanded_joints(), [0.0, 0.0]])
+        for _ in range(30):
+            _, _, terminated, _, info = env.step(hold)
+        assert not terminated, info
+        if held == "utensils":
+            assert task.held("utensils") == "left"
+        else:
+            assert task._held_plate_bimanual() and task.croissant_on_plate()
+        lifted = task.obj_pos(held)[2] - scene.TABLE_HEIGHT
+        assert lifted > 0.05  # carried, clear of the table
+        back = hold.copy()
+        back[14] = -0.3  # 0.3 m back from the dining table: opening there is no placement
+        for _ in range(30):
+            env.step(back)
+        hold[[6, 13]] = 1.0
+        for _ in range(40):
+            _, _, terminated, _, info = env.step(hold)
+            if terminated:
+                break
+        assert info["failure"] == "dropped", info
     finally:
         env.close()
 
