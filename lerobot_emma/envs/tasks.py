@@ -67,6 +67,7 @@ PLATE_GRASP_DZ = -0.006  # grippers relative to the plate's rim sites when they 
 PLATE_LIFT = 0.08  # grippers above the rim sites while carrying the plate
 CROISSANT_GRASP_DEPTH = 0.005  # gripper past the croissant's grasp site (its finger bar clears the near end)
 CARRY_FRACTION = 0.75  # carry_plate: lifted this fraction of the carry height
+SET_DOWN_HEIGHT = 0.03  # utensils and plate count as placed only if released this close above their resting height
 # The arm-only segments: name -> (stages of the whole task done before it, the segment's stages).
 TABLE_SERVICE_SEGMENTS: dict[str, tuple[int, tuple[str, ...]]] = {
     "utensils": (0, ("pick_utensils",)),
@@ -461,6 +462,7 @@ class TableService(Task):
         self._mat = sim.data.site("dining_mat").xpos.copy()
         self._progress = 0  # stages of the whole task reached
         self._croissant: str | None = None  # the croissant being served
+        self._released = {name: self.obj_pos(name)[2] for name in ("utensils", "plate")}  # height last held at
         if self.segment is not None:
             first, stages = TABLE_SERVICE_SEGMENTS[self.segment]
             self._progress = first
@@ -480,6 +482,7 @@ class TableService(Task):
             and scene.MAT_HALF[1] - 0.02 < dy < scene.MAT_HALF[1] + 0.2
             and abs(p[2] - scene.TABLE_HEIGHT) < 0.04
             and self.held("utensils") is None
+            and self._released["utensils"] < scene.TABLE_HEIGHT + scene.UTENSILS_HALF[2] + SET_DOWN_HEIGHT
         )
 
     def croissant_on_plate(self) -> bool:
@@ -495,6 +498,7 @@ class TableService(Task):
             and abs(p[2] - scene.TABLE_HEIGHT) < 0.02
             and self.held("plate") is None
             and self.croissant_on_plate()
+            and self._released["plate"] < scene.TABLE_HEIGHT + SET_DOWN_HEIGHT
         )
 
     def _check(self, st: TaskStatus) -> None:
@@ -505,6 +509,9 @@ class TableService(Task):
         if not self.obj_upright("wine_glass") or np.hypot(*(glass[:2] - self._start["wine_glass"][:2])) > 0.03:
             st.failure = "glass_disturbed"
             return
+        for name in self._released:
+            if self.held(name) is not None or (name == "plate" and self._held_plate_bimanual()):
+                self._released[name] = self.obj_pos(name)[2]
         k = self._progress
         on_table = {
             "utensils": k >= 2 or self.utensils_placed(),

@@ -146,11 +146,7 @@ def test_table_service_held_starts_hold_until_the_grippers_open(seed: int, segme
             assert task._held_plate_bimanual() and task.croissant_on_plate()
         lifted = task.obj_pos(held)[2] - scene.TABLE_HEIGHT
         assert lifted > 0.05  # carried, clear of the table
-        back = hold.copy()
-        back[14] = -0.3  # 0.3 m back from the dining table: opening there is no placement
-        for _ in range(30):
-            env.step(back)
-        hold[[6, 13]] = 1.0
+        hold[[6, 13]] = 1.0  # let go from the carry height: dropped (a placement is set down), wherever it lands
         for _ in range(40):
             _, _, terminated, _, info = env.step(hold)
             if terminated:
