@@ -16,7 +16,9 @@ within :data:`HANDOVER_RADIUS` of the ``person_right_hand_grasp`` site: opening 
 
 A task's ``static`` layouts are its arm-only segments, for static robot demonstrations (the base never moves):
 each seed is one segment, in the scene and at the robot pose where the mobile task performs it, so static data
-shows the arms exactly the situations a mobile episode meets (handover_wine: :data:`HANDOVER_SEGMENTS`).
+shows the arms exactly the situations a mobile episode meets (handover_wine: :data:`HANDOVER_SEGMENTS`, table_service:
+:data:`TABLE_SERVICE_SEGMENTS`). A segment that starts holding an object (:meth:`Task.arrange`) closes the gripper on
+it at reset; placements count only when the object is set down, not dropped.
 """
 
 from __future__ import annotations
