@@ -32,6 +32,7 @@ import numpy as np
 from lerobot_emma.envs import scene
 from lerobot_emma.envs.ik import GRASP_DEPTH, SIDE_GRASP, default_arm_ik, pitched_grasp, rot_z
 from lerobot_emma.envs.sim import READY_ARM, READY_JOINTS, EmmaSimulation, _subtree_bodies
+from lerobot_emma.geometry import se2_relative
 
 __all__ = [
     "CARRY_EE",
@@ -433,8 +434,8 @@ class TableService(Task):
         joints = READY_JOINTS.copy()
         if self.segment == "utensils_place":
             x, y, yaw = self._kitchen_objects["utensils"]
-            body = _base_frame_xy((x, y), self.kitchen_stance)
-            grasp = body + _yaw_vec(yaw) * scene.UTENSILS_GRASP_X
+            body = se2_relative(self.kitchen_stance, (x, y, 0.0))[:2]
+            grasp = body + np.array([math.cos(yaw), math.sin(yaw)]) * scene.UTENSILS_GRASP_X
             z = scene.TABLE_HEIGHT + scene.UTENSILS_HALF[2]
             on_table = _pose(np.array([*body, z]), yaw)
             joints[0:6], carry = _grasp_and_lift(
@@ -446,7 +447,7 @@ class TableService(Task):
             return _close_on(sim, joints, ("left",), {"utensils": carry})
         if self.segment == "plate_place":
             x, y, _ = self._kitchen_objects["plate"]
-            plate = np.array([*_base_frame_xy((x, y), self.kitchen_stance), scene.TABLE_HEIGHT])
+            plate = np.array([*se2_relative(self.kitchen_stance, (x, y, 0.0))[:2], scene.TABLE_HEIGHT])
             on_table = _pose(plate, 0.0)
             for side, sy in (("left", 1.0), ("right", -1.0)):
                 rim = plate + (0.0, sy * scene.PLATE_RADIUS, scene.PLATE_RIM_HEIGHT + PLATE_GRASP_DZ)
@@ -561,17 +562,6 @@ class TableService(Task):
     def _held_plate_bimanual(self) -> bool:
         geoms = self._obj_geoms["plate"]
         return any(self.sim.pad_contact("left", geoms)) and any(self.sim.pad_contact("right", geoms))
-
-
-def _yaw_vec(yaw: float) -> np.ndarray:
-    return np.array([math.cos(yaw), math.sin(yaw)])
-
-
-def _base_frame_xy(xy: tuple[float, float], pose: tuple[float, float, float]) -> np.ndarray:
-    """A world (x, y) in the frame of a robot base at ``pose``."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    dx, dy = xy[0] - pose[0], xy[1] - pose[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy])
 
 
 def _pose(position: np.ndarray, yaw: float, rotation: np.ndarray | None = None) -> np.ndarray:
