@@ -6,6 +6,8 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= outputs/demo
 SCALE ?= default
+# pytest-xdist processes for `make test` (auto: one per CPU; 0 runs the tests in this process)
+TEST_WORKERS ?= auto
 
 export HF_HUB_OFFLINE := 1
 export MUJOCO_GL := egl
@@ -24,7 +26,7 @@ demo: $(STAMP)
 	$(BIN)/python -m lerobot_emma.scripts.demo --out=$(OUT) --scale=$(SCALE) $(if $(CLEAN),--clean=true)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist=worksteal
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py

@@ -181,6 +181,34 @@ def test_shared_transfer_inputs_hide_robot_only_tokens_from_navigation_and_phase
     assert float((before["phase"] - after["phase"]).abs().max()) > 1e-4
 
 
+def test_transfer_ego_crop_hides_the_bottom_of_the_ego_image_from_navigation_and_phase(tiny_dataset):
+    """Where the body shows (the robot's deck and grippers, the human's hands), only the arm heads look."""
+    root, _ = tiny_dataset
+    frames = [0, 1, N_FRAMES, N_FRAMES + 1]  # human and robot
+    outputs = {}
+    for crop in (1.0, 0.5):
+        policy, pre, _, dataset = make_all(root, tiny_config(transfer_inputs="shared", transfer_ego_crop=crop))
+        policy.eval()
+        batch = pre(collate(dataset, frames))
+        changed = dict(batch)
+        ego = batch[schema.OBS_IMAGE_EGO].clone()
+        bottom = int(0.6 * ego.shape[-2])  # below the crop, clear of the rows the policy's resize blends across it
+        ego[..., bottom:, :] = 1.0 - ego[..., bottom:, :]
+        changed[schema.OBS_IMAGE_EGO] = ego
+        with torch.no_grad():
+            outputs[crop] = (policy.model(batch), policy.model(changed))
+    before, after = outputs[0.5]
+    for head in ("nav", "phase"):
+        torch.testing.assert_close(before[head], after[head])
+    assert float((before["joints"] - after["joints"]).abs().max()) > 1e-3
+    before, after = outputs[1.0]
+    assert float((before["phase"] - after["phase"]).abs().max()) > 1e-4
+    with pytest.raises(ValueError, match="transfer_ego_crop must be in"):
+        tiny_config(transfer_inputs="shared", transfer_ego_crop=0.0)
+    with pytest.raises(ValueError, match="needs transfer_inputs=shared"):
+        tiny_config(transfer_inputs="all", transfer_ego_crop=0.7)
+
+
 def test_padding_of_absent_modalities_does_not_change_the_loss(tiny_dataset):
     root, _ = tiny_dataset
     policy, pre, _, dataset = make_all(root, tiny_config())

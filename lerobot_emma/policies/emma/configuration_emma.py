@@ -119,6 +119,10 @@ class EmmaConfig(PreTrainedConfig):
             paper) the trunk's pass over every token, ``shared`` a second pass of the same trunk over the
             tokens both embodiments have (ego image, waypoint history), so that on the robot they see inputs
             of the kind they were trained on instead of robot proprioception and wrist tokens they never saw.
+        transfer_ego_crop: with ``transfer_inputs=shared``, the fraction of the ego image's height, from the top,
+            that the navigation and phase heads read (the same ego backbone and stem on the crop). The bottom of
+            the ego image shows the body -- the robot's deck and grippers, the human's hands -- so there an image
+            tells the embodiment apart; 1.0 reads the whole image.
         dim_model, n_heads, dim_feedforward, n_layers, dropout: trunk (and stem attention) sizes.
         use_phase_modulation: phase-aware control at inference (paper IV-C); False is the ablation and the
             Mobile-ALOHA-style baseline.
@@ -168,6 +172,7 @@ class EmmaConfig(PreTrainedConfig):
     n_proprio_tokens: int = 8
     n_waypoint_tokens: int = 4
     transfer_inputs: str = "all"
+    transfer_ego_crop: float = 1.0
 
     # Trunk.
     dim_model: int = 256
@@ -223,6 +228,10 @@ class EmmaConfig(PreTrainedConfig):
             )
         if self.transfer_inputs not in TRANSFER_INPUTS:
             raise ValueError(f"transfer_inputs must be one of {TRANSFER_INPUTS}, got {self.transfer_inputs!r}")
+        if not 0.0 < self.transfer_ego_crop <= 1.0:
+            raise ValueError(f"transfer_ego_crop must be in (0, 1], got {self.transfer_ego_crop}")
+        if self.transfer_ego_crop < 1.0 and self.transfer_inputs != "shared":
+            raise ValueError("transfer_ego_crop crops the navigation and phase pass: it needs transfer_inputs=shared")
         if self.phase_switch not in PHASE_SWITCHES:
             raise ValueError(f"phase_switch must be one of {PHASE_SWITCHES}, got {self.phase_switch!r}")
         if self.navigation_latch and not self.use_phase_modulation:

@@ -13,7 +13,8 @@ validity embedded, so filler never changes a sample's output. The trunk is a sta
 self-attention blocks (decoder-only, no encoder/cross-attention); attention is bidirectional because the
 action tokens come first and must see the observations. Heads read the first M output tokens; with
 ``transfer_inputs=shared`` the navigation and phase heads read them from a second pass of the same trunk over the
-action, ego and waypoint tokens only (wrist and proprioception tokens left out).
+action, ego and waypoint tokens only (wrist and proprioception tokens left out), the ego tokens optionally from
+the top of the image only (``transfer_ego_crop``: the bottom shows the body, the robot's or the human's).
 
 Co-training loss per head, masked per sample and step: joints (L1, robot samples), end effectors (L1, human
 samples), navigation (L1, samples with valid base targets: human, mobile robot), phase (BCE, valid phase).
@@ -248,7 +249,8 @@ class EmmaModel(nn.Module):
         valid = batch[schema.OBS_VALID].float().reshape(b, -1)
         masks = observation_dim_masks(valid, 3 * cfg.waypoint_history)
 
-        ego_tokens = self.ego_stem(self.ego_backbone(self._images(ego))["feature_map"])
+        ego = self._images(ego)
+        ego_tokens = self.ego_stem(self.ego_backbone(ego)["feature_map"])
         dtype = ego_tokens.dtype
 
         # Wrist stems: robot samples with valid wrist images only.
@@ -299,12 +301,16 @@ class EmmaModel(nn.Module):
         out = self.trunk(tokens, src_key_padding_mask=ignore)[:, : cfg.chunk_size]
         transfer = out
         if cfg.transfer_inputs == "shared":
-            # Navigation and phase learn from human data only: give them the tokens both embodiments have.
+            # Navigation and phase transfer from human data: give them the tokens both embodiments have.
             keep = torch.cat(
                 [torch.arange(start), torch.arange(tokens.shape[1] - cfg.n_waypoint_tokens, tokens.shape[1])]
-            )
-            keep = keep.to(device)
-            transfer = self.trunk(tokens[:, keep], src_key_padding_mask=ignore[:, keep])[:, : cfg.chunk_size]
+            ).to(device)
+            shared = tokens[:, keep]
+            if cfg.transfer_ego_crop < 1.0:
+                top = ego[..., : max(1, round(ego.shape[-2] * cfg.transfer_ego_crop)), :]
+                cropped = self.ego_stem(self.ego_backbone(top)["feature_map"]) + self.slot_embed[0]
+                shared = torch.cat([shared[:, : cfg.chunk_size], cropped, shared[:, start:]], dim=1)
+            transfer = self.trunk(shared, src_key_padding_mask=ignore[:, keep])[:, : cfg.chunk_size]
         return {
             "joints": self.joints_head(out),
             "ee": self.ee_head(out),
