@@ -27,8 +27,11 @@ def to_uint8_hwc(images: Tensor) -> Tensor:
     return (images.clamp(0.0, 1.0) * 255.0).round().to(torch.uint8).movedim(-3, -1)
 
 
-def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = None) -> Tensor:
-    """(N, C, H, W) images each translated by a random whole number of pixels in [-pad, pad] per axis.
+def random_shift(
+    images: Tensor, pad: int, generator: torch.Generator | None = None, vertical_only: bool = False
+) -> Tensor:
+    """(N, C, H, W) images each translated by a random whole number of pixels in [-pad, pad] per axis (rows only
+    with ``vertical_only``).
 
     DrQ's augmentation (Kostrikov et al. 2020): pad by replicating the edge, crop back to H x W at a random
     offset. A conv encoder trained from scratch on a few dozen scenes otherwise memorises where things sit in
@@ -39,6 +42,8 @@ def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = N
     n, _, h, w = images.shape
     padded = F.pad(images, (pad, pad, pad, pad), mode="replicate")
     offsets = torch.randint(0, 2 * pad + 1, (n, 2), generator=generator, device=images.device)
+    if vertical_only:
+        offsets[:, 1] = pad
     rows = offsets[:, 0, None] + torch.arange(h, device=images.device)  # (N, H)
     cols = offsets[:, 1, None] + torch.arange(w, device=images.device)  # (N, W)
     batch = torch.arange(n, device=images.device)[:, None, None]

@@ -125,12 +125,21 @@ def time_split(timings: Mapping[str, float], concurrent_variants: Sequence[str] 
     return split
 
 
-def ego_pair(human_root: Path, human_repo_id: str, task: str, seed: int, image_size: int, out: Path) -> dict:
+def ego_pair(
+    human_root: Path,
+    human_repo_id: str,
+    task: str,
+    seed: int,
+    image_size: int,
+    out: Path,
+    transfer_ego_crop: float = 1.0,
+) -> dict:
     """Issue item (d): the human's ego image (converted dataset, frame 0) beside the robot's at evaluation.
 
     The robot's image is the first observation ``lerobot-eval`` gives the policy on ``seed`` (``EmmaEnv`` reset at
     the evaluation resolution). Returns camera height, pitch and field of view of both (human: over every frame of
-    the dataset), and writes the figure to ``out``.
+    the dataset), and writes the figure to ``out``, with a line where the navigation and phase heads' crop ends
+    (``EmmaConfig.transfer_ego_crop``) when they read only the top.
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -166,6 +175,7 @@ def ego_pair(human_root: Path, human_repo_id: str, task: str, seed: int, image_s
             "image": f"EmmaEnv({task!r}) reset on test seed {seed}: the first image lerobot-eval gives the policy",
             "image_size": image_size,
         },
+        "transfer_ego_crop": transfer_ego_crop,
     }
     h0, p0 = (float(v[0]) for v in ego_framing(np.asarray(frame[schema.OBS_CAMERA_POSE])))
     plot_image_pair(
@@ -178,6 +188,7 @@ def ego_pair(human_root: Path, human_repo_id: str, task: str, seed: int, image_s
         ],
         out,
         f"Ego camera: human data vs robot at evaluation (vertical field of view {robot_fov:.0f} deg)",
+        line_at=transfer_ego_crop if transfer_ego_crop < 1.0 else None,
     )
     return numbers
 
@@ -520,6 +531,12 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
             "",
             f"Human image: {h['image']}. Robot image: {r['image']}.",
         ]
+        crop = summary["ego_framing"].get("transfer_ego_crop", 1.0)
+        if crop < 1.0:
+            lines.append(
+                f"Dashed line: the navigation and phase heads read the image above it only (`transfer_ego_crop={crop}`"
+                "): below it the body shows, the robot's deck and grippers or the human's hands."
+            )
     if "test_frames.png" in summary["figures"]:
         lines += [
             "",

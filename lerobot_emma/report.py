@@ -274,11 +274,16 @@ def ego_framing(camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pose[:, 2], np.degrees(-np.arcsin(np.clip(optical[:, 2], -1.0, 1.0)))
 
 
-def plot_image_pair(images: Sequence[tuple[np.ndarray, str]], out: Path, title: str) -> Path:
-    """Images (HWC uint8) side by side, each with its caption."""
+def plot_image_pair(
+    images: Sequence[tuple[np.ndarray, str]], out: Path, title: str, line_at: float | None = None
+) -> Path:
+    """Images (HWC uint8) side by side, each with its caption; ``line_at``: a dashed line at that fraction of the
+    height."""
     fig, axes = plt.subplots(1, len(images), figsize=(4.2 * len(images), 4.6))
     for ax, (image, caption) in zip(np.atleast_1d(axes), images, strict=True):
         ax.imshow(image)
+        if line_at is not None:
+            ax.axhline(line_at * image.shape[0] - 0.5, color="yellow", linestyle="--", linewidth=1.2)
         ax.set_title(caption, fontsize=8)
         ax.axis("off")
     fig.suptitle(title, fontsize=10)

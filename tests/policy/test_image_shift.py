@@ -28,6 +28,15 @@ def test_each_image_is_its_edge_padded_self_translated_by_at_most_pad_pixels() -
     assert len(seen) > 20  # the offsets are drawn per image, over the whole (2 pad + 1)^2 range
 
 
+def test_vertical_only_moves_rows_and_keeps_columns() -> None:
+    """The navigation and phase heads' pitch augmentation (``transfer_ego_shift``): the horizon moves, nothing else."""
+    image = torch.zeros(200, 1, 20, 20)
+    image[:, 0, 10, 7] = 1.0
+    out = random_shift(image, 3, torch.Generator().manual_seed(1), vertical_only=True)
+    rows, cols = torch.nonzero(out[:, 0], as_tuple=True)[1:]
+    assert set(cols.tolist()) == {7} and set(rows.tolist()) == set(range(7, 14))
+
+
 def test_a_single_bright_pixel_moves_with_the_shift() -> None:
     image = torch.zeros(1, 1, 20, 20)
     image[0, 0, 10, 7] = 1.0

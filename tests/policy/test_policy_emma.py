@@ -17,7 +17,7 @@ from lerobot_emma import robot_observation, schema
 from lerobot_emma.geometry import se2_relative
 from lerobot_emma.phase_control import modulate_navigation
 from lerobot_emma.policies.emma.configuration_emma import EmmaConfig
-from lerobot_emma.policies.emma.modeling_emma import EmmaPolicy, decode_commands
+from lerobot_emma.policies.emma.modeling_emma import HEADS, EmmaPolicy, decode_commands
 from lerobot_emma.policies.emma.processor_emma import (
     DECODE_MEAN,
     DECODE_STD,
@@ -205,8 +205,26 @@ def test_transfer_ego_crop_hides_the_bottom_of_the_ego_image_from_navigation_and
     assert float((before["phase"] - after["phase"]).abs().max()) > 1e-4
     with pytest.raises(ValueError, match="transfer_ego_crop must be in"):
         tiny_config(transfer_inputs="shared", transfer_ego_crop=0.0)
-    with pytest.raises(ValueError, match="needs transfer_inputs=shared"):
+    with pytest.raises(ValueError, match="need transfer_inputs=shared"):
         tiny_config(transfer_inputs="all", transfer_ego_crop=0.7)
+    with pytest.raises(ValueError, match="need transfer_inputs=shared"):
+        tiny_config(transfer_inputs="all", transfer_ego_shift=4)
+
+
+def test_transfer_ego_shift_moves_what_navigation_and_phase_read_in_training_only(tiny_dataset):
+    root, _ = tiny_dataset
+    policy, pre, _, dataset = make_all(root, tiny_config(transfer_inputs="shared", transfer_ego_shift=4))
+    batch = pre(collate(dataset, [0, 1, N_FRAMES, N_FRAMES + 1]))
+    with torch.no_grad():
+        policy.eval()
+        first, second = policy.model(batch), policy.model(batch)
+        policy.train()
+        torch.manual_seed(0)
+        shifted = policy.model(batch)
+    for head in HEADS:
+        torch.testing.assert_close(first[head], second[head])
+    assert float((first["phase"] - shifted["phase"]).abs().max()) > 1e-4
+    torch.testing.assert_close(first["joints"], shifted["joints"])  # the arm heads' image is never shifted
 
 
 def test_padding_of_absent_modalities_does_not_change_the_loss(tiny_dataset):

@@ -123,6 +123,10 @@ class EmmaConfig(PreTrainedConfig):
             that the navigation and phase heads read (the same ego backbone and stem on the crop). The bottom of
             the ego image shows the body -- the robot's deck and grippers, the human's hands -- so there an image
             tells the embodiment apart; 1.0 reads the whole image.
+        transfer_ego_shift: training-time random vertical shift (pixels of the resized image, edges replicated) of
+            what the navigation and phase heads read; 0 disables it. A person's head pitch changes with the phase
+            (about 49 deg down at the table, 20 walking, 35 at the handover) while the robot's camera pitch is fixed,
+            so unshifted human images teach the horizon's row as the phase. Never applied at inference.
         dim_model, n_heads, dim_feedforward, n_layers, dropout: trunk (and stem attention) sizes.
         use_phase_modulation: phase-aware control at inference (paper IV-C); False is the ablation and the
             Mobile-ALOHA-style baseline.
@@ -173,6 +177,7 @@ class EmmaConfig(PreTrainedConfig):
     n_waypoint_tokens: int = 4
     transfer_inputs: str = "all"
     transfer_ego_crop: float = 1.0
+    transfer_ego_shift: int = 0
 
     # Trunk.
     dim_model: int = 256
@@ -230,8 +235,13 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(f"transfer_inputs must be one of {TRANSFER_INPUTS}, got {self.transfer_inputs!r}")
         if not 0.0 < self.transfer_ego_crop <= 1.0:
             raise ValueError(f"transfer_ego_crop must be in (0, 1], got {self.transfer_ego_crop}")
-        if self.transfer_ego_crop < 1.0 and self.transfer_inputs != "shared":
-            raise ValueError("transfer_ego_crop crops the navigation and phase pass: it needs transfer_inputs=shared")
+        if self.transfer_ego_shift < 0:
+            raise ValueError(f"transfer_ego_shift must be >= 0 pixels, got {self.transfer_ego_shift}")
+        if (self.transfer_ego_crop < 1.0 or self.transfer_ego_shift) and self.transfer_inputs != "shared":
+            raise ValueError(
+                "transfer_ego_crop and transfer_ego_shift change the navigation and phase pass: they need "
+                "transfer_inputs=shared"
+            )
         if self.phase_switch not in PHASE_SWITCHES:
             raise ValueError(f"phase_switch must be one of {PHASE_SWITCHES}, got {self.phase_switch!r}")
         if self.navigation_latch and not self.use_phase_modulation:

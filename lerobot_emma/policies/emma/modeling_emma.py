@@ -306,8 +306,10 @@ class EmmaModel(nn.Module):
                 [torch.arange(start), torch.arange(tokens.shape[1] - cfg.n_waypoint_tokens, tokens.shape[1])]
             ).to(device)
             shared = tokens[:, keep]
-            if cfg.transfer_ego_crop < 1.0:
+            shift = cfg.transfer_ego_shift if self.training else 0
+            if cfg.transfer_ego_crop < 1.0 or shift:
                 top = ego[..., : max(1, round(ego.shape[-2] * cfg.transfer_ego_crop)), :]
+                top = random_shift(top, shift, vertical_only=True)
                 cropped = self.ego_stem(self.ego_backbone(top)["feature_map"]) + self.slot_embed[0]
                 shared = torch.cat([shared[:, : cfg.chunk_size], cropped, shared[:, start:]], dim=1)
             transfer = self.trunk(shared, src_key_padding_mask=ignore[:, keep])[:, : cfg.chunk_size]
