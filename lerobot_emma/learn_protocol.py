@@ -48,20 +48,14 @@ CHECKPOINT_RULE = (
 )
 
 # Inference settings each configuration's checkpoints are validated with, besides its own config (the first).
-# EMMA: how its base leaves a manipulation phase (``--policy.phase_switch``). Run 7's EMMA turned its base
-# during the reach: the phase head put navigation late in the chunk and the paper's ramp drove toward it at once.
-# Run 9's EMMA (``wait``) then picked the glass and threw it: the first navigation command jumped from rest to
-# the velocity limits; the acceleration limits are the scripted expert's own (``envs/expert.py``).
+# EMMA: whether a predicted navigation phase latches until the navigation head's chunk comes to rest
+# (``--policy.navigation_latch``; run 12's phase head predicted navigation for one chunk after the pick, then
+# manipulation at every re-plan with the glass in hand). Its base leaves a manipulation phase by the CPU preset's
+# ``phase_switch=wait``: the paper's ramp turned run 8's base during the reach, and ``wait`` was chosen over it on
+# validation in runs 9 to 12. The expert's acceleration limits, a candidate in runs 10 to 12, were chosen once (run
+# 10: 21/50 picks, run 9 without them 20/50) and tied ``wait`` alone on validation after that.
 INFERENCE_CANDIDATES: dict[str, tuple[tuple[str, ...], ...]] = {
-    "emma": (
-        (),
-        ("--policy.phase_switch=wait",),
-        (
-            "--policy.phase_switch=wait",
-            "--policy.max_linear_acceleration=1.2",
-            "--policy.max_angular_acceleration=1.2",
-        ),
-    ),
+    "emma": ((), ("--policy.navigation_latch=true",)),
     "control": ((),),
 }
 

@@ -15,8 +15,8 @@ ablations (``--convert.retarget=false``, ``use_phase_modulation=false``), compar
 
 ``--scale=learn`` is the protocol that makes EMMA learn the task on a 2-core CPU in at most 3 hours
 (:mod:`lerobot_emma.learn_protocol`: fixed, disjoint seed lists): simulated-person recordings and static robot
-demonstrations recorded by the fast sim recorder, only the successful ones converted, merged and resized to the CPU
-preset's 64 px; ``lerobot-train --policy.preset=cpu`` keeping several checkpoints; each checkpoint evaluated on the
+demonstrations recorded by the fast sim recorder, only the successful ones converted, resized to the CPU preset's 64
+px and merged; ``lerobot-train --policy.preset=cpu`` keeping several checkpoints; each checkpoint evaluated on the
 validation seeds, the best (by validation only) once on the 50 test seeds; the same for a control trained on static +
 mobile robot demonstrations (no human data). Its results go to ``--results_dir`` (``docs/results``:
 ``handover_wine_learn.md`` / ``.json`` / figures and the chosen checkpoint, :mod:`lerobot_emma.learn_report`).
@@ -744,8 +744,10 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
         robot[mode] = pipe.convert_robot(raw, kept, static_phase_from_outcomes=True)
     human = pipe.convert_human(raw_human)
     height = int(PRESETS["cpu"]["image_size"])
-    cotrain = pipe.resize(pipe.merge("cotrain", [human, robot["static"]]), height)
-    control = pipe.resize(pipe.merge("control", [robot["static"], robot["mobile"]]), height)
+    # Each part resized once, then merged: the static demonstrations are in both configurations' data.
+    small = {name: pipe.resize(part, height) for name, part in (("human", human), *robot.items())}
+    cotrain = pipe.merge(f"cotrain_{height}", [small["human"], small["static"]])
+    control = pipe.merge(f"control_{height}", [small["static"], small["mobile"]])
     held_out = learn_held_out(pipe, seeds, height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
     # The control is Mobile ALOHA-like: no phase switching (paper Sec. V). Its phase labels come from Alg. 1 on the

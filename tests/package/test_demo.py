@@ -146,7 +146,7 @@ def test_learn_protocol_code_path_at_tiny_size(
     }
     assert _embodiments(work / "control_64", "local/emma_control_64") == {schema.Embodiment.ROBOT}
     # The kept static episode enters EMMA's merge once; it ended 0.5 s after its task was done, not at 3 s.
-    assert LeRobotDataset("local/emma_cotrain", root=work / "cotrain").num_episodes == 1 + 1
+    assert LeRobotDataset("local/emma_cotrain_64", root=work / "cotrain_64").num_episodes == 1 + 1
     for recorded in ("raw_robot_static", "robot_static"):  # lossless video from the recorder through the converter
         ego = json.loads((work / recorded / "meta/info.json").read_text())["features"][schema.OBS_IMAGE_EGO]["info"]
         assert (ego["video.pix_fmt"], ego["video.crf"]) == ("yuv444p", 0), recorded

@@ -66,6 +66,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "dropout": 0.0,  # attention dropout forces PyTorch's slow attention path (a third of the update time)
         "n_action_steps": 10,
         "transfer_inputs": "shared",
+        "phase_switch": "wait",  # the paper's ramp turned run 8's base toward later navigation waypoints in the reach
         # No random shift (image_shift stays 0): at 64 px the glass's whole 30-cm range spans 8 ego pixels, and a
         # 4-px shift moved its apparent place by up to 15 cm. Step 4000 of the same training with and without it, on
         # validation seeds 5000..5009: never within 17 cm of the glass with it, within 5 cm in 4 and 10 cm in 7 without.
