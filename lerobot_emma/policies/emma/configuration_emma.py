@@ -66,6 +66,13 @@ PRESETS: dict[str, dict[str, object]] = {
         "dropout": 0.0,  # attention dropout forces PyTorch's slow attention path (a third of the update time)
         "n_action_steps": 10,
         "transfer_inputs": "shared",
+        # The navigation and phase heads read the top 70% of the ego image, shifted by up to 12 px in training. Open
+        # loop on mobile-expert robot episodes while the robot drives (P(nav) of the current step): 0.06 with neither
+        # (run 12), 0.50 with the crop alone, 1.00 with both, at step 2000; the robot's deck and grippers fill the
+        # bottom of its image, and its fixed camera pitch is the person's handover pitch (the horizon's row told the
+        # phase: with the crop alone, the same robot images shifted 10 px down gave 0.98).
+        "transfer_ego_crop": 0.7,
+        "transfer_ego_shift": 12,
         "phase_switch": "wait",  # the paper's ramp turned run 8's base toward later navigation waypoints in the reach
         # No random shift (image_shift stays 0): at 64 px the glass's whole 30-cm range spans 8 ego pixels, and a
         # 4-px shift moved its apparent place by up to 15 cm. Step 4000 of the same training with and without it, on
