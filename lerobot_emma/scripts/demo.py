@@ -779,7 +779,7 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     print(f"[{pipe.step + 1}] result files into {results_dir}", flush=True)
     (results_dir / RESULT_NAME).mkdir(parents=True, exist_ok=True)
     ego_png = results_dir / RESULT_NAME / "ego_pair.png"
-    crop = float(PRESETS["cpu"].get("transfer_ego_crop", 1.0))
+    crop = float(PRESETS["cpu"]["transfer_ego_crop"])
     ego = ego_pair(human, f"local/emma_{human.name}", TASK, seeds.test.start, scale.image_size, ego_png, crop)
     run = LearnRun(
         command=command,
