@@ -218,7 +218,9 @@ def test_stalled_control_loop_stops_the_base_by_watchdog(robot: EmmaRobot, hw: H
     assert hw.base is not None and wait_for(lambda: hw.base.commands_since(t0) and hw.base.v == 0.4, 0.3)
     timeout = robot.config.base.watchdog_timeout
     assert wait_for(lambda: any(c[1:] == (0.0, 0.0) for c in hw.base.commands_since(t0)), timeout + 0.5)
-    first_zero = next(c[0] for c in hw.base.commands_since(t0) if c[1:] == (0.0, 0.0))
+    commands = hw.base.commands_since(t0)
+    driving = next(i for i, c in enumerate(commands) if c[1] == 0.4)  # the driver may repeat the hold just before
+    first_zero = next(c[0] for c in commands[driving:] if c[1:] == (0.0, 0.0))
     assert timeout <= first_zero - t0 <= timeout + 0.3  # the driver thread wakes every few ms; slack for a busy CI
 
 
