@@ -727,7 +727,8 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     demonstrations = {"human": {"recorded": len(seeds.human), "kept": len(seeds.human), "not_kept": {}}}
     robot = {}
     noise = {"static": scale.static_joint_noise_rad, "mobile": 0.0}
-    for mode, first in (("static", seeds.static), ("mobile", seeds.mobile)):
+    modes = ("static", "mobile") if "control" in scale.variants else ("static",)  # mobile: the control's data only
+    for mode, first in ((m, getattr(seeds, m)) for m in modes):
         raw = pipe.record_sim(mode, len(first), durations[mode], seed=first.start, noise=noise[mode])
         outcomes = read_outcomes(raw)
         kept = successful_episodes(outcomes)
@@ -747,7 +748,6 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     # Each part resized once, then merged: the static demonstrations are in both configurations' data.
     small = {name: pipe.resize(part, height) for name, part in (("human", human), *robot.items())}
     cotrain = pipe.merge(f"cotrain_{height}", [small["human"], small["static"]])
-    control = pipe.merge(f"control_{height}", [small["static"], small["mobile"]])
     held_out = learn_held_out(pipe, seeds, height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
     # The control is Mobile ALOHA-like: no phase switching (paper Sec. V). Its phase labels come from Alg. 1 on the
@@ -755,12 +755,14 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     # navigation, so with switching on its base held still after every pick (run 7: 24 picks, 24 timeouts).
     data = {
         "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos", ()),
-        "control": (
+    }
+    if "control" in scale.variants:
+        control = pipe.merge(f"control_{height}", [small["static"], small["mobile"]])
+        data["control"] = (
             control,
             f"{n['static']} static + {n['mobile']} mobile robot demos",
             ("--policy.use_phase_modulation=false",),
-        ),
-    }
+        )
     # The variants train and evaluate concurrently, one core each: on 2 cores that is twice the throughput of
     # running them one after the other with 2 threads each (OpenMP threads contending for the cores).
     concurrent = min(len(scale.variants), os.cpu_count() or 1)
@@ -833,6 +835,9 @@ class DemoConfig:
     image_size: int | None = None
     # Override the processes of the sim recorder, the converters and the resize tool (learn: 2).
     workers: int | None = None
+    # Train and evaluate only these of the scale's configurations (e.g. '[emma,no_phase]'; emma always, but for learn,
+    # where '[emma]' records no mobile robot demonstrations: they are the control's data).
+    variants: list[str] | None = None
     # learn: where the result files go (<task>_learn.md, .json and <task>_learn/ with figures and the checkpoint).
     results_dir: Path = Path("docs/results")
     # Torch device (default: cuda if available, else cpu).
@@ -844,6 +849,12 @@ class DemoConfig:
         self.out, self.results_dir = Path(self.out), Path(self.results_dir)
         if self.scale not in SCALES:
             raise ValueError(f"--scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
+        unknown = sorted(set(self.variants or ()) - set(SCALES[self.scale].variants))
+        if unknown or self.variants == [] or (self.scale != LEARN and self.variants and "emma" not in self.variants):
+            raise ValueError(
+                f"--variants must be a non-empty subset of {list(SCALES[self.scale].variants)} for --scale="
+                f"{self.scale} (with emma, but for learn), got {self.variants}"
+            )
         s = self.resolved_scale()
         if min(s.eval_episodes, s.steps, s.human_episodes, s.robot_episodes, s.eval_episode_length, s.workers) < 1:
             raise ValueError("--trials, --steps, --episodes, --eval_episode_length and --workers must be >= 1")
@@ -878,6 +889,7 @@ class DemoConfig:
             "held_out_episodes": self.held_out_episodes,
             "workers": self.workers,
             "image_size": self.image_size,
+            "variants": None if self.variants is None else tuple(self.variants),
         }
         return replace(scale, **{field: value for field, value in overrides.items() if value is not None})
 

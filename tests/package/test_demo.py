@@ -239,6 +239,8 @@ def test_learn_protocol_code_path_at_tiny_size(
         (["--scale=learn", "--validation_trials=11"], "at most 10 validation seeds"),
         (["--scale=learn", "--episodes=1001"], r"human seeds \[0, 1001\) overlap static seeds"),
         (["--scale=learn", "--steps=10", "--checkpoints=3"], "a multiple of --checkpoints"),
+        (["--scale=learn", "--variants=[emma,mobile_aloha]"], r"--variants must be a non-empty subset of \['emma', 'c"),
+        (["--scale=full", "--variants=[no_phase]"], r"\(with emma, but for learn\), got \['no_phase'\]"),
     ],
 )
 def test_bad_options_are_one_line_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, argv, message) -> None:
@@ -246,3 +248,8 @@ def test_bad_options_are_one_line_errors(tmp_path: Path, monkeypatch: pytest.Mon
     with pytest.raises(SystemExit, match=message):
         demo.cli()
     assert not (tmp_path / "demo").exists()
+
+
+def test_variants_option_narrows_the_scales_configurations() -> None:
+    assert demo.DemoConfig(scale="learn", variants=["emma"]).resolved_scale().variants == ("emma",)
+    assert demo.DemoConfig(scale="learn").resolved_scale().variants == ("emma", "control")
