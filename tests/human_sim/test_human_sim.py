@@ -399,3 +399,48 @@ def test_push_chair_hands_hold_the_posts_and_the_chair_ends_pushed_in(tmp_path: 
     edge_x = truth["scene"]["table_edge_x"]
     assert 0.0 < edge_x - (x + task_scene.CHAIR_BACK_FRONT) < TUCK_GAP and abs(yaw) < TUCK_YAW_TOL
     np.testing.assert_allclose(chair[0], truth["scene"]["chair_start"], atol=1e-6)
+
+
+def test_table_service_person_serves_the_table_and_alg1_finds_its_phases(tmp_path: Path) -> None:
+    """Each held object stays rigid with the tracked palm(s) holding it, every object ends where the task's
+    ``place_*`` stages want it (utensils left of the mat, croissant on the plate, plate on the mat centre, on the
+    table top), and Alg. 1 with the paper's values labels the eight segments (MoF >= 0.92, issue target)."""
+    from lerobot_emma.envs.tasks import TableService
+    from lerobot_emma.human_sim.motions.table_service import BOTH, LEFT, ON_PLATE, RIGHT, TABLE
+
+    config = human_sim.HumanDemoConfig(render=False)
+    info = human_sim.record_episode(tmp_path / "service", "table_service", 4, config)
+    rec = AriaRecording.from_folder(info.path, require_rgb=False)
+    truth = json.loads((info.path / human_sim.GROUND_TRUTH).read_text())
+    assert [(s["name"], s["phase"]) for s in truth["segments"]] == [
+        ("pick_utensils", MANIPULATION), ("walk_to_dining", NAVIGATION), ("place_utensils", MANIPULATION),
+        ("walk_to_kitchen", NAVIGATION), ("pick_croissant", MANIPULATION), ("place_croissant", MANIPULATION),
+        ("pick_plate", MANIPULATION), ("carry_plate", NAVIGATION), ("place_plate", MANIPULATION),
+    ]  # fmt: skip
+    frames = truth["frames"]
+    ts = np.asarray(frames["tracking_timestamp_us"])
+    palms = palms_in_world(
+        read_wrist_and_palm_poses(rec.wrist_and_palm_poses), read_closed_loop_trajectory(rec.closed_loop_trajectory), ts
+    )
+    grips = {LEFT: palms[:, 0], RIGHT: palms[:, 1], BOTH: palms.mean(axis=1)}
+    carried = {}
+    for name, hand in (("utensils", LEFT), ("croissant_0", RIGHT), ("plate", BOTH)):
+        position, holder = np.asarray(frames[f"{name}_position"]), np.asarray(frames[f"{name}_holder"])
+        held = (holder == hand) & np.isfinite(grips[hand]).all(axis=1)
+        assert held.sum() >= 30 and np.ptp(np.linalg.norm(position[held] - grips[hand][held], axis=1)) < 0.01, name
+        carried[name] = np.ptp(position[held, 1])
+        assert holder[0] == TABLE
+        np.testing.assert_allclose(position[0], truth["scene"]["objects"][name][:2] + [position[0, 2]], atol=1e-6)
+    assert carried["utensils"] > 1.5 and carried["plate"] > 1.5  # from the kitchen to the dining table
+    last = {n: np.asarray(frames[f"{n}_position"])[-1] for n in ("utensils", "plate", "croissant_0")}
+    mat = tuple(truth["scene"]["mats"]["dining_mat"])
+    np.testing.assert_allclose(last["utensils"][:2], TableService.utensils_place_xy(mat), atol=0.005)
+    np.testing.assert_allclose(last["plate"][:2], mat, atol=0.005)
+    on_table = task_scene.TABLE_HEIGHT + np.array([task_scene.UTENSILS_HALF[2], 0.0])
+    np.testing.assert_allclose([last["utensils"][2], last["plate"][2]], on_table, atol=0.005)
+    croissant_off_centre = np.linalg.norm(last["croissant_0"][:2] - last["plate"][:2])
+    assert croissant_off_centre < task_scene.PLATE_RADIUS - task_scene.CROISSANT_HALF[0]
+    assert last["croissant_0"][2] > last["plate"][2] + task_scene.PLATE_FLOOR
+    assert np.asarray(frames["croissant_0_holder"])[-1] == ON_PLATE
+    times, _, diag = recording_phases(rec.root, 30.0)
+    assert mean_over_frames(diag.labels, human_sim.ground_truth_phases(rec.root, times)) >= 0.92
