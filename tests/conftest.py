@@ -17,11 +17,17 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (osmesa also works where EGL is missing)
 os.environ["HF_HUB_OFFLINE"] = "1"  # no test downloads or uploads anything
+# pytest-xdist runs one worker per core: one OpenMP thread each, for its own torch and the processes it starts
+# (a thread per core in every worker oversubscribes the cores; CI took longer with two workers than with one).
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = "1"
 
 # The public Aria MPS sample, read-only, beside the repository (../shared/data); tests that need it skip without it.
 MPS_SAMPLE = Path(__file__).resolve().parents[2] / "shared" / "data" / "aria_mps_sample"
 # Console scripts (lerobot-train, lerobot-emma-*) are installed beside the interpreter running the tests.
 SCRIPTS_DIR = Path(sys.executable).parent
+# A slow test's weight in pytest-xdist's start (``pytest.mark.slow(seconds=...)`` gives its measured duration).
+DEFAULT_SLOW_SECONDS = 30.0
 # One OpenMP thread per subprocess: on a shared CI machine spinning OpenMP threads slow every job down.
 SUBPROCESS_ENV = {"OMP_NUM_THREADS": "1", "TOKENIZERS_PARALLELISM": "false"}
 
@@ -71,3 +77,36 @@ def run_command(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., subpr
         return proc
 
     return run
+
+
+def _slow_seconds(item: pytest.Item) -> float:
+    marker = item.get_closest_marker("slow")
+    return 0.0 if marker is None else float(marker.kwargs.get("seconds", DEFAULT_SLOW_SECONDS))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Start every pytest-xdist worker with an equal share of the slow tests.
+
+    ``--dist=worksteal`` first gives each worker an equal contiguous share of the collection, and an idle worker
+    steals from the end of another's queue. In collection order the demo tests all fell into one share (that worker
+    ran them one after another while the other idled), so the slow tests go to the heads of the shares, longest
+    first onto the least loaded one; the other tests keep their order.
+    """
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
+    if workers < 2:
+        return
+    slow = sorted((item for item in items if _slow_seconds(item) > 0), key=_slow_seconds, reverse=True)
+    rest = iter([item for item in items if _slow_seconds(item) == 0])
+    heads: list[list[pytest.Item]] = [[] for _ in range(workers)]
+    load = [0.0] * workers
+    for item in slow:
+        share = load.index(min(load))
+        heads[share].append(item)
+        load[share] += _slow_seconds(item)
+    ordered, left = [], len(items)
+    for share, head in enumerate(heads):
+        size = left // (workers - share)  # worksteal's cut: the pending tests split evenly over the idle workers
+        ordered += head + [next(rest) for _ in range(max(0, size - len(head)))]
+        left -= max(size, len(head))
+    ordered += list(rest)
+    items[:] = ordered

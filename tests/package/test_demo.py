@@ -68,7 +68,6 @@ def run_demo(monkeypatch: pytest.MonkeyPatch, *argv: str) -> Path:
     return demo.main()
 
 
-@pytest.mark.slow
 def test_stage_timings_are_this_runs_stages(tmp_path: Path) -> None:
     """A stage run or reused now is timed; a stage of an earlier protocol left in timings.json is not reported."""
     work = tmp_path / "work_tiny"
@@ -85,6 +84,7 @@ def test_stage_timings_are_this_runs_stages(tmp_path: Path) -> None:
     assert json.loads((work / "timings.json").read_text())["earlier stage"] == 60.0  # kept, only not reported
 
 
+@pytest.mark.slow(seconds=140)
 def test_tiny_pipeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "demo"
     run_demo(monkeypatch, f"--out={out}", "--scale=tiny", *TINY)
@@ -101,7 +101,7 @@ def test_tiny_pipeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     assert run_demo(monkeypatch, f"--out={out}", "--scale=tiny", *TINY) == out / "report.md"
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=290)
 def test_full_protocol_code_path_at_one_trial(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "demo"
     run_demo(monkeypatch, f"--out={out}", "--scale=full", *TINY)
@@ -113,7 +113,7 @@ def test_full_protocol_code_path_at_one_trial(tmp_path: Path, monkeypatch: pytes
         assert json.loads((work / f"eval_{variant}" / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=420)
 def test_learn_protocol_code_path_at_tiny_size(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
