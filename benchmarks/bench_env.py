@@ -25,7 +25,7 @@ from lerobot_emma.envs.env import EmmaEnv  # noqa: E402
 from lerobot_emma.envs.sim import READY_JOINTS  # noqa: E402
 
 NAME = "env"
-TASKS = ("handover_wine", "table_service", "push_chair")
+TASKS = ("handover_wine", "table_service", "push_chair", "grocery_shopping")
 TARGET = 50.0
 COLUMNS = ("case", "task", "image", "steps", "steps/s", "ms/step", "ratio vs baseline")
 

@@ -27,7 +27,7 @@ from lerobot_emma.envs.sim import READY_JOINTS  # noqa: E402
 
 NAME = "expert"
 TARGET = 0.9
-TASKS = ("handover_wine", "table_service", "push_chair")
+TASKS = ("handover_wine", "table_service", "push_chair", "grocery_shopping")
 MOBILE_ONLY = ("push_chair",)  # no arm-only segment: no static demonstrations
 MODES = ("mobile", "static")
 COLUMNS = (

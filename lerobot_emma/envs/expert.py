@@ -9,8 +9,9 @@ Modes
     ``static``  the arm-only segments with the base still (static robot manipulation data), in the task's
                 ``static`` layouts (``Task(static=True)``): handover_wine's pick (up to the carry pose) or
                 handover (from it, with the person where a mobile approach leaves them); table_service's four
-                (utensils picked, placed; croissant served and plate lifted; plate placed); push_chair has none
-                (mobile only).
+                (utensils picked, placed; croissant served and plate lifted; plate placed); grocery_shopping's two
+                (everything at the shelf up to the bag lifted; the bag set down on the back table); push_chair has
+                none (mobile only).
 
 Each script is a Python generator of commands; :meth:`ScriptedExpert.act` returns the next one (and holds
 the last targets, base still, once the script is over).
@@ -28,16 +29,20 @@ from lerobot_emma.envs import mjcf, scene
 from lerobot_emma.envs.ik import GRASP_DEPTH, GRASP_PITCH, SIDE_GRASP, default_arm_ik, pitched_grasp, rot_z
 from lerobot_emma.envs.sim import READY_ARM, EmmaSimulation
 from lerobot_emma.envs.tasks import (
+    BAG_LIFT,
     CARRY_EE,
     CROISSANT_GRASP_DEPTH,
+    GROCERY_GRASP_PITCH,
     HANDOVER_PRESENT,
     HANDOVER_RADIUS,
+    IN_BAG_XY,
     PLATE_GRASP_DZ,
     PLATE_LIFT,
     TUCK_GAP,
     UTENSILS_GRASP_DZ,
     UTENSILS_LIFT,
     UTENSILS_PITCH,
+    GroceryShopping,
     HandoverWine,
     PushChair,
     TableService,
@@ -79,6 +84,8 @@ class ScriptedExpert:
             self._script = self._handover()
         elif isinstance(self.task, TableService):
             self._script = self._table_service()
+        elif isinstance(self.task, GroceryShopping):
+            self._script = self._grocery_shopping()
         elif isinstance(self.task, PushChair):
             if self.mode == "static":
                 raise ValueError("push_chair has no arm-only segment: its expert runs in mobile mode only")
@@ -410,6 +417,94 @@ class ScriptedExpert:
         for s_ in ("left", "right"):
             yield from self.arm_joints_to(s_, READY_ARM, 25)
 
+    # ---------------------------------------------------------------- grocery_shopping
+    def _grocery_shopping(self) -> Iterator[np.ndarray]:
+        """The whole task (mobile): bag the groceries at the shelf, back away, turn round, drive to the back table
+        and set the bag down; or the static layout's segment (``tasks.GROCERY_SEGMENTS``)."""
+        task: GroceryShopping = self.task  # type: ignore[assignment]
+        if task.segment in (None, "shelf"):
+            yield from self._bag_groceries()
+            yield from self._lift_bag()
+        if task.segment is None:
+            yield from self.drive_straight(-0.4)
+            table = self.sim.data.body("back_table").xpos[:2]
+            bag_ahead = self.to_base(self.sim.data.body("shopping_bag").xpos)[0]
+            x, y, heading = GroceryShopping.table_stance(tuple(table), bag_ahead)
+            yield from self.go_to_table((x, y, heading), standoff=0.4, back_off=False)
+        if task.segment in (None, "bag_place"):
+            yield from self._set_bag_down()
+        yield from self.hold(15)
+
+    def _bag_groceries(self) -> Iterator[np.ndarray]:
+        """Juice pouch (left arm) and chip bag (right arm) at once into the bag's near half, then the popcorn bag with
+        both arms by its two front seams into the far half (``tasks.IN_BAG_XY``; the bag stands about square)."""
+        site = self.sim.data.site
+        bag = self.to_base(site("shopping_bag_floor").xpos)
+        rim = bag[2] + 2 * scene.BAG_HALF[2]
+        rot = pitched_grasp(0.0, GROCERY_GRASP_PITCH)
+        back = -0.08 * rot[:, 0]
+        grasps = {
+            "left": self.to_base(site("juice_pouch_grasp").xpos),
+            "right": self.to_base(site("chip_bag_grasp").xpos),
+        }
+        below = {"left": scene.POUCH_HALF, "right": scene.CHIPS_HALF}  # grasp site to the product's bottom
+        below = {s_: 2 * h[2] - scene.PRODUCT_GRASP_BELOW_TOP for s_, h in below.items()}
+        yield from self.grip_both(1.0, 3)
+        yield from self.arms_to({s_: (p + back, rot) for s_, p in grasps.items()})
+        yield from self.arms_to({s_: (p, rot) for s_, p in grasps.items()}, speed=0.08)
+        yield from self.grip_both(0.0, 15)
+        yield from self.hold(8)
+        lifted = {s_: p + [0, 0, 0.07] for s_, p in grasps.items()}
+        yield from self.arms_to({s_: (p, rot) for s_, p in lifted.items()}, speed=0.1)
+        out = {s_: np.array([bag[0] + 0.08, p[1], p[2]]) for s_, p in lifted.items()}  # off the board, then in
+        yield from self.arms_to({s_: (p, rot) for s_, p in out.items()}, speed=0.15)
+        near = {s_: bag + [*IN_BAG_XY[name], 0.0] for s_, name in (("left", "juice_pouch"), ("right", "chip_bag"))}
+        over = {s_: np.array([p[0], p[1], rim + below[s_] + 0.03]) for s_, p in near.items()}
+        yield from self.arms_to({s_: (p, rot) for s_, p in over.items()}, speed=0.15)
+        yield from self.grip_both(1.0, 10)
+        yield from self.hold(10)
+        yield from self.arms_to({s_: (p + [-0.05, 0, 0.08], rot) for s_, p in over.items()}, speed=0.15)
+        # The popcorn bag: each gripper pinches one of its front seams, then it goes into the bag's near half.
+        seams = {s_: self.to_base(site(f"popcorn_grasp_{s_}").xpos) for s_ in ("left", "right")}
+        yield from self.arms_to({s_: (p + back, rot) for s_, p in seams.items()})
+        yield from self.arms_to({s_: (p, rot) for s_, p in seams.items()}, speed=0.08)
+        yield from self.grip_both(0.0, 15)
+        yield from self.hold(8)
+        up = {s_: p + [0, 0, 0.075] for s_, p in seams.items()}
+        yield from self.arms_to({s_: (p, rot) for s_, p in up.items()}, speed=0.1)
+        seam_to_centre = scene.POPCORN_HALF[0] + scene.POPCORN_TAB_HALF[0]
+        seam_to_bottom = 2 * scene.POPCORN_HALF[2] - scene.POPCORN_TAB_HALF[2]
+        far = {s_: np.array([bag[0] + IN_BAG_XY["popcorn"][0] - seam_to_centre, p[1], p[2]]) for s_, p in up.items()}
+        yield from self.arms_to({s_: (p, rot) for s_, p in far.items()}, speed=0.12)
+        low = {s_: np.array([p[0], p[1], rim - 0.03 + seam_to_bottom]) for s_, p in far.items()}
+        yield from self.arms_to({s_: (p, rot) for s_, p in low.items()}, speed=0.08)
+        yield from self.grip_both(1.0, 10)
+        yield from self.hold(10)
+        yield from self.arms_to({s_: (p + [-0.06, 0, 0.06], rot) for s_, p in low.items()}, speed=0.12)
+
+    def _lift_bag(self) -> Iterator[np.ndarray]:
+        """Both arms pinch the bag's handle straps and lift it :data:`tasks.BAG_LIFT`."""
+        rot = pitched_grasp(0.0, GROCERY_GRASP_PITCH)
+        grasp = {s_: self.to_base(self.sim.data.site(f"shopping_bag_handle_{s_}").xpos) for s_ in ("left", "right")}
+        yield from self.arms_to({s_: (p - 0.08 * rot[:, 0], rot) for s_, p in grasp.items()})
+        yield from self.arms_to({s_: (p, rot) for s_, p in grasp.items()}, speed=0.08)
+        yield from self.grip_both(0.0, 15)
+        yield from self.hold(8)
+        yield from self.arms_to({s_: (p + [0, 0, BAG_LIFT], rot) for s_, p in grasp.items()}, speed=0.1)
+
+    def _set_bag_down(self) -> Iterator[np.ndarray]:
+        """Lower the held bag onto the table top, let go, lift the arms clear and go to the ready pose."""
+        rot = pitched_grasp(0.0, GROCERY_GRASP_PITCH)
+        drop = self.to_base(self.sim.data.body("shopping_bag").xpos)[2] - scene.BACK_TABLE_HEIGHT - 0.003
+        cur = {s_: self.ee_pose(s_)[:3, 3] for s_ in ("left", "right")}
+        yield from self.arms_to({s_: (p - [0, 0, drop], rot) for s_, p in cur.items()}, speed=0.06)
+        yield from self.hold(8)  # the servos catch up: the bag stands on the table before the grippers open
+        yield from self.grip_both(1.0, 15)
+        yield from self.hold(5)
+        yield from self.arms_to({s_: (p - [0, 0, drop - 0.1], rot) for s_, p in cur.items()}, speed=0.12)
+        for s_ in ("left", "right"):
+            yield from self.arm_joints_to(s_, READY_ARM, 25)
+
     def _yaw_of(self, body: str) -> float:
         """Yaw of an object's x axis (its long axis) in the base frame."""
         xmat = self.sim.data.body(body).xmat.reshape(3, 3)
@@ -487,9 +582,13 @@ class ScriptedExpert:
             yield self._cmd(sign * v, float(np.clip(2.0 * _wrap(th0 - th), -0.5, 0.5)))
         yield self._cmd()
 
-    def go_to_table(self, pose: tuple[float, float, float], standoff: float = 0.35) -> Iterator[np.ndarray]:
-        """Back away from the current table, drive to ``standoff`` in front of ``pose``, then approach it."""
-        yield from self.drive_straight(-standoff)
+    def go_to_table(
+        self, pose: tuple[float, float, float], standoff: float = 0.35, back_off: bool = True
+    ) -> Iterator[np.ndarray]:
+        """Back away from the current table (``back_off``), drive to ``standoff`` in front of ``pose``, then approach
+        it."""
+        if back_off:
+            yield from self.drive_straight(-standoff)
         x, y, th = pose
         yield from self.drive_to((x - standoff * math.cos(th), y - standoff * math.sin(th)))
         yield from self.turn_to(th)

@@ -23,6 +23,12 @@ Names (the contract with ``tasks.py``, the expert, the simulated person in ``ler
                 ``plate_rim_right`` on top of the rim wall, pinched bimanually); static body ``oven`` (open
                 front toward -x, no door: rack, roof, back and side walls ``oven_<part>``; site ``oven_opening``
                 at the rack's front edge, centred) holding the croissants in two rows of two.
+    grocery     static body ``shelf`` (boards ``shelf_main`` at :data:`SHELF_MAIN_Z`, ``shelf_low`` reaching
+                :data:`SHELF_LOW_AHEAD` further out at :data:`SHELF_LOW_Z`, with sites of the same names at their
+                front edges' centres); free bodies ``juice_pouch``, ``chip_bag``, ``popcorn`` (:data:`PRODUCTS`,
+                sites ``<name>_grasp``, the popcorn bag's ``popcorn_grasp_<side>`` on its two front seams) and
+                ``shopping_bag`` (open top; handle straps ``shopping_bag_handle_<side>`` with sites of the same
+                names; site ``shopping_bag_floor``), grocery_shopping.
     person      mocap bodies ``person`` (torso, legs, head, left arm; site ``person_head`` at eye height,
                 x forward), ``person_right_hand`` and ``person_left_hand`` (a hand sphere with its forearm,
                 geom ``person_<side>_hand_geom``; site ``person_<side>_hand`` at the palm and
@@ -83,6 +89,27 @@ OVEN_WALL = 0.01
 OVEN_RACK = 0.015  # rack thickness: the croissants lie this far above the table top
 OVEN_SLOTS = ((0.07, -0.06), (0.07, 0.06), (0.19, -0.06), (0.19, 0.06))  # croissant centres from the opening (x, y)
 # Office chair (push_chair), in the chair frame (x toward its front, z up from the floor).
+# grocery_shopping: a shelf facing -x; ``SceneLayout.shelf`` is the centre of its main board's front edge.
+SHELF_MAIN_Z = 0.65  # main board top: the juice pouch (left), the popcorn bag (centre), the chip bag (right)
+SHELF_LOW_Z = 0.40  # lower board top; it reaches SHELF_LOW_AHEAD further out: the shopping bag stands there
+SHELF_LOW_AHEAD = 0.3
+SHELF_DEPTH = 0.4  # main board, front to back
+SHELF_HALF_WIDTH = 0.55
+SHELF_BOARD = 0.03  # board thickness
+SHELF_TOP = 1.3  # height of the side and back panels
+POUCH_HALF = (0.035, 0.018, 0.07)  # juice pouch: flat faces toward +-y (one gripper pinches across y)
+CHIPS_HALF = (0.05, 0.019, 0.075)  # chip bag: flat faces toward +-y
+POPCORN_HALF = (0.05, 0.11, 0.07)  # large popcorn bag: wider than a gripper opens, heavier than the others
+POPCORN_TAB_HALF = (0.02, 0.003, 0.03)  # its two folded seams, out of the front face, thin in y: one per gripper
+POPCORN_TAB_Y = 0.08  # the seams either side of the centre
+BACK_TABLE_HEIGHT = 0.45  # the low table behind the robot: the carried bag clears it (the arms lift it 0.14 m)
+BAG_HALF = (0.135, 0.17, 0.08)  # open shopping bag, outer half sizes (x, y, z): the popcorn bag fits beside the others
+BAG_WALL = 0.005
+BAG_HANDLE_HALF = (0.04, 0.005, 0.03)  # a strap on each short (+-y) wall, rising above the rim; pinched across y
+BAG_HANDLE_GRASP = (-0.03, 0.01)  # grasp sites, (x, z) from a strap's centre: its front part (the palm clears it)
+PRODUCTS = ("juice_pouch", "chip_bag", "popcorn")
+PRODUCT_GRASP_BELOW_TOP = 0.03  # the pouch's and the chip bag's grasp sites: below the top,
+PRODUCT_GRASP_DEPTH = 0.025  # and behind the front face
 CHAIR_SEAT = (0.23, 0.23, 0.03, 0.48)  # seat half sizes (x, y, z) and centre height
 CHAIR_BACK_FRONT = -0.17  # x of the backrest's front face
 CHAIR_BACK_HALF_WIDTH = 0.2
@@ -101,9 +128,11 @@ class SceneLayout:
 
     tables: dict[str, tuple[float, float]] = field(default_factory=dict)  # name -> top centre (x, y)
     mats: dict[str, tuple[float, float]] = field(default_factory=dict)  # name -> centre (x, y) on a table
+    table_heights: dict[str, float] = field(default_factory=dict)  # name -> top height (default TABLE_HEIGHT)
     objects: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> (x, y, yaw) on a table
     person: tuple[float, float, float] | None = None  # (x, y, yaw) of the person, or no person
     oven: tuple[float, float] | None = None  # (x, y) of the open oven's rack front edge on a table, or no oven
+    shelf: tuple[float, float] | None = None  # (x, y) of the grocery shelf's main board front edge, or no shelf
     robot: tuple[float, float, float] = (0.0, 0.0, 0.0)  # initial base pose
 
 
@@ -119,10 +148,10 @@ def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
     return (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
 
 
-def _add_table(world: ET.Element, name: str, xy: tuple[float, float]) -> None:
+def _add_table(world: ET.Element, name: str, xy: tuple[float, float], height: float = TABLE_HEIGHT) -> None:
     body = _sub(world, "body", name=name, pos=_f(xy[0], xy[1], 0))
     hx, hy = TABLE_HALF
-    top_z = TABLE_HEIGHT - TABLE_THICKNESS / 2
+    top_z = height - TABLE_THICKNESS / 2
     _sub(
         body,
         "geom",
@@ -134,7 +163,7 @@ def _add_table(world: ET.Element, name: str, xy: tuple[float, float]) -> None:
         rgba="0.55 0.38 0.22 1",
         friction="0.8 0.01 0.001",
     )
-    leg_h = (TABLE_HEIGHT - TABLE_THICKNESS) / 2
+    leg_h = (height - TABLE_THICKNESS) / 2
     for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
         _sub(
             body,
@@ -146,7 +175,7 @@ def _add_table(world: ET.Element, name: str, xy: tuple[float, float]) -> None:
             pos=_f(sx * (hx - 0.04), sy * (hy - 0.04), leg_h),
             rgba="0.35 0.24 0.14 1",
         )
-    _sub(body, "site", name=f"{name}_top", pos=_f(0, 0, TABLE_HEIGHT), size="0.01", group="4")
+    _sub(body, "site", name=f"{name}_top", pos=_f(0, 0, height), size="0.01", group="4")
 
 
 def _add_mat(world: ET.Element, name: str, xy: tuple[float, float]) -> None:
@@ -364,6 +393,81 @@ def _add_office_chair(world: ET.Element, x: float, y: float, yaw: float) -> None
         )
 
 
+def _add_shelf(world: ET.Element, x: float, y: float) -> None:
+    """Grocery shelf at (x, y), the centre of its main board's front edge; open toward -x."""
+    body = _sub(world, "body", name="shelf", pos=_f(x, y, 0))
+    wood = {**_WORLD, "rgba": "0.75 0.72 0.66 1", "friction": "0.8 0.01 0.001"}
+    t, hw, d = SHELF_BOARD, SHELF_HALF_WIDTH, SHELF_DEPTH
+    low_depth = d + SHELF_LOW_AHEAD
+    parts = {
+        "main": ((d / 2, 0, SHELF_MAIN_Z - t / 2), (d / 2, hw, t / 2)),
+        "low": ((d - low_depth / 2, 0, SHELF_LOW_Z - t / 2), (low_depth / 2, hw, t / 2)),
+        "back": ((d + t / 2, 0, SHELF_TOP / 2), (t / 2, hw + t, SHELF_TOP / 2)),
+    }
+    for side, sy in (("left", 1.0), ("right", -1.0)):
+        parts[f"{side}_side"] = (
+            (d - low_depth / 2, sy * (hw + t / 2), SHELF_TOP / 2),
+            (low_depth / 2, t / 2, SHELF_TOP / 2),
+        )
+    for part, (pos, size) in parts.items():
+        _sub(body, "geom", wood, name=f"shelf_{part}", type="box", size=_f(*size), pos=_f(*pos))
+    _sub(body, "site", name="shelf_main", pos=_f(0, 0, SHELF_MAIN_Z), size="0.01", group="4")
+    _sub(body, "site", name="shelf_low", pos=_f(-SHELF_LOW_AHEAD, 0, SHELF_LOW_Z), size="0.01", group="4")
+
+
+def _add_product(world: ET.Element, name: str, x: float, y: float, yaw: float) -> None:
+    """A grocery product standing on the shelf's main board: ``juice_pouch``, ``chip_bag`` or ``popcorn``."""
+    half, mass, rgba = {
+        "juice_pouch": (POUCH_HALF, 0.12, "0.95 0.55 0.1 1"),
+        "chip_bag": (CHIPS_HALF, 0.08, "0.85 0.15 0.15 1"),
+        "popcorn": (POPCORN_HALF, 0.25, "0.95 0.9 0.35 1"),
+    }[name]
+    body = _free_body(world, name, x, y, SHELF_MAIN_Z + half[2], yaw)
+    product = {**_WORLD, "condim": "4", "friction": "1.2 0.05 0.001", "rgba": rgba}
+    _sub(body, "geom", product, name=f"{name}_geom", type="box", size=_f(*half), mass=_f(mass))
+    if name != "popcorn":  # pinched across y below the top, near the front face (the gripper's palm clears it)
+        grasp = _f(-half[0] + PRODUCT_GRASP_DEPTH, 0, half[2] - PRODUCT_GRASP_BELOW_TOP)
+        _sub(body, "site", name=f"{name}_grasp", pos=grasp, size="0.005", group="4")
+        return
+    tx, ty, tz = POPCORN_TAB_HALF
+    for side, sy in (("left", 1.0), ("right", -1.0)):
+        pos = _f(-half[0] - tx, sy * POPCORN_TAB_Y, half[2] - tz)
+        _sub(body, "geom", product, name=f"{name}_seam_{side}", type="box", size=_f(tx, ty, tz), pos=pos, mass="0.005")
+        _sub(body, "site", name=f"{name}_grasp_{side}", pos=pos, size="0.005", group="4")
+
+
+def _add_shopping_bag(world: ET.Element, x: float, y: float, yaw: float) -> None:
+    """An open shopping bag standing on the shelf's lower board, a handle strap on each short (+-y) wall."""
+    body = _free_body(world, "shopping_bag", x, y, SHELF_LOW_Z, yaw)
+    paper = {**_WORLD, "condim": "4", "friction": "1.2 0.05 0.001", "rgba": "0.72 0.58 0.4 1"}
+    (hx, hy, hz), w = BAG_HALF, BAG_WALL
+    walls = {
+        "floor": ((0, 0, w / 2), (hx, hy, w / 2)),
+        "front": ((-hx + w / 2, 0, hz), (w / 2, hy, hz)),
+        "back": ((hx - w / 2, 0, hz), (w / 2, hy, hz)),
+        "left": ((0, hy - w / 2, hz), (hx - w, w / 2, hz)),
+        "right": ((0, -hy + w / 2, hz), (hx - w, w / 2, hz)),
+    }
+    for part, (pos, size) in walls.items():
+        _sub(body, "geom", paper, name=f"shopping_bag_{part}", type="box", size=_f(*size), pos=_f(*pos), mass="0.03")
+    sx, sw, sz = BAG_HANDLE_HALF
+    for side, sy in (("left", 1.0), ("right", -1.0)):
+        strap_y = sy * (hy - w / 2)
+        _sub(
+            body,
+            "geom",
+            {**paper, "rgba": "0.55 0.42 0.28 1"},
+            name=f"shopping_bag_handle_{side}",
+            type="box",
+            size=_f(sx, sw, sz),
+            pos=_f(0, strap_y, 2 * hz + sz),
+            mass="0.005",
+        )
+        grasp = _f(BAG_HANDLE_GRASP[0], strap_y, 2 * hz + sz + BAG_HANDLE_GRASP[1])
+        _sub(body, "site", name=f"shopping_bag_handle_{side}", pos=grasp, size="0.005", group="4")
+    _sub(body, "site", name="shopping_bag_floor", pos=_f(0, 0, w), size="0.005", group="4")
+
+
 def person_hand_pose(person: tuple[float, float, float], side: str = "right") -> tuple[np.ndarray, np.ndarray]:
     """World (position, quaternion wxyz) of a person's hand mocap body for the person's (x, y, yaw)."""
     x, y, yaw = person
@@ -451,7 +555,7 @@ def build_scene_xml(layout: SceneLayout, geometry: mjcf.SimRobotGeometry | None 
     world = root.find("worldbody")
     assert world is not None
     for name, xy in layout.tables.items():
-        _add_table(world, name, xy)
+        _add_table(world, name, xy, layout.table_heights.get(name, TABLE_HEIGHT))
     for name, xy in layout.mats.items():
         _add_mat(world, name, xy)
     adders = {
@@ -463,9 +567,13 @@ def build_scene_xml(layout: SceneLayout, geometry: mjcf.SimRobotGeometry | None 
         },
         "plate": lambda x, y, yaw: _add_plate(world, x, y),
         "office_chair": lambda x, y, yaw: _add_office_chair(world, x, y, yaw),
+        **{name: lambda x, y, yaw, name=name: _add_product(world, name, x, y, yaw) for name in PRODUCTS},
+        "shopping_bag": lambda x, y, yaw: _add_shopping_bag(world, x, y, yaw),
     }
     if layout.oven is not None:
         _add_oven(world, *layout.oven)
+    if layout.shelf is not None:
+        _add_shelf(world, *layout.shelf)
     for name, (x, y, yaw) in layout.objects.items():
         if name not in adders:
             raise ValueError(f"unknown scene object {name!r}; known: {sorted(adders)}")

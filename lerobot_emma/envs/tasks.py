@@ -611,13 +611,13 @@ def _close_on(
     joints = joints.copy()
     for side in sides:
         joints[6 if side == "left" else 13] = 0.0
-    bodies = [m.body(name).id for name in poses]
-    m.body_gravcomp[bodies] = 1.0
+    gravity = m.opt.gravity.copy()
+    m.opt.gravity[:] = 0.0  # weightless while the fingers close (body_gravcomp acts only if compiled with some)
     try:
         for _ in range(15):
             sim.apply(np.concatenate([joints, [0.0, 0.0]]))
     finally:
-        m.body_gravcomp[bodies] = 0.0
+        m.opt.gravity[:] = gravity
     held = next(iter(poses))
     geoms = _body_geoms(m, held)
     for side in sides:
@@ -706,7 +706,197 @@ class PushChair(Task):
             st.reached = 3
 
 
-TASKS: dict[str, type[Task]] = {"handover_wine": HandoverWine, "table_service": TableService, "push_chair": PushChair}
+# ------------------------------------------------------------------------------------------ grocery
+BAG_LIFT = 0.14  # grocery_shopping: the shopping bag carried this high above the shelf's lower board (m)
+BACK_TABLE_MARGIN = 0.03  # the placed bag's footprint stays this far inside the back table's top
+GROCERY_GRASP_PITCH = math.radians(20.0)  # the grocery grasps: shallower than the table tops', in reach at the shelf
+BAG_ON_TABLE = 0.3  # the expert sets the bag's centre down this far inside the back table's near edge
+# The arm-only segments: name -> (stages of the whole task done before it, the segment's stages). ``shelf``: all of
+# the shelf work, the bag lifted; ``bag_place``: the bag, everything in it, starts held by both grippers where the
+# mobile expert stops at the back table.
+GROCERY_SEGMENTS: dict[str, tuple[int, tuple[str, ...]]] = {
+    "shelf": (0, ("grab_pouch_and_chips", "bag_pouch_and_chips", "pick_popcorn", "bag_popcorn", "lift_bag")),
+    "bag_place": (5, ("place_bag",)),
+}
+GROCERY_STANCE_NOISE = (0.05, 0.05, 0.1)  # uniform half ranges of a grocery segment's robot pose (m, m, rad)
+# Where the expert leaves each product in the bag (bag frame, x toward the shelf): the pouch and the chip bag in the
+# near half, the popcorn bag in the far half.
+IN_BAG_XY = {"juice_pouch": (-0.075, 0.09), "chip_bag": (-0.075, -0.09), "popcorn": (0.075, 0.0)}
+
+
+class GroceryShopping(Task):
+    """Bag the groceries from a shelf, then carry the bag to the table behind the robot and set it down there.
+
+    The robot faces the shelf: the juice pouch (left) and the chip bag (right) on the main board, the large popcorn
+    bag in its centre, the open shopping bag on the lower board in front; the back table is a low one
+    (:data:`scene.BACK_TABLE_HEIGHT`). Stages: ``grab_pouch_and_chips`` (held by
+    one arm each and lifted at the same time), ``bag_pouch_and_chips`` (both let go inside the bag),
+    ``pick_popcorn`` (held by both arms, lifted), ``bag_popcorn``, ``lift_bag`` (by both handle straps, every
+    product inside, :data:`LIFT_HEIGHT` up), ``place_bag`` (standing on the back table, let go, every product
+    inside). A product that leaves the bag after it was bagged fails as ``spilled``; one off the main board other
+    than into the bag, or anything on the floor, as ``dropped``; a bag on its side as ``tipped``. Static layouts
+    (:data:`GROCERY_SEGMENTS`): ``shelf`` and ``bag_place``, each from where the mobile expert stands.
+    """
+
+    name = "grocery_shopping"
+    description = "Put the juice pouch, chip bag and popcorn into the shopping bag and take it to the table behind."
+    stages = ("grab_pouch_and_chips", "bag_pouch_and_chips", "pick_popcorn", "bag_popcorn", "lift_bag", "place_bag")
+    objects = (*scene.PRODUCTS, "shopping_bag")
+    layout_tables = ("back_table",)
+
+    segment: str | None = None  # the static layout's segment of this episode; None: the whole task
+
+    def sample_layout(self, rng: np.random.Generator) -> scene.SceneLayout:
+        sx, sy = 0.75 + rng.uniform(-0.02, 0.02), rng.uniform(-0.03, 0.03)
+
+        def jitter(x: float, y: float, d: float = 0.01, yaw: float = 0.08) -> tuple[float, float, float]:
+            return (x + rng.uniform(-d, d), y + rng.uniform(-d, d), rng.uniform(-yaw, yaw))
+
+        objects = {
+            "juice_pouch": jitter(sx + 0.07, sy + 0.3),
+            "chip_bag": jitter(sx + 0.08, sy - 0.3),
+            "popcorn": jitter(sx + 0.09, sy, yaw=0.05),
+            "shopping_bag": jitter(sx - scene.SHELF_LOW_AHEAD / 2, sy, d=0.005, yaw=0.03),  # on the lower board
+        }
+        table = (-1.6 + rng.uniform(-0.1, 0.1), rng.uniform(-0.2, 0.2))
+        self._bag_at_shelf = objects["shopping_bag"]  # where a held start's bag was lifted from (base frame there)
+        robot = (0.0, 0.0, 0.0)
+        self.segment = None
+        if self.static:
+            self.segment = list(GROCERY_SEGMENTS)[int(rng.integers(len(GROCERY_SEGMENTS)))]
+            stance = self.table_stance(table, objects["shopping_bag"][0]) if self.segment == "bag_place" else robot
+            robot = tuple(float(v) for v in np.add(stance, rng.uniform(-1, 1, 3) * GROCERY_STANCE_NOISE))
+        return scene.SceneLayout(
+            tables={"back_table": table},
+            table_heights={"back_table": scene.BACK_TABLE_HEIGHT},
+            objects=objects,
+            shelf=(sx, sy),
+            robot=robot,
+        )
+
+    @staticmethod
+    def table_stance(table: tuple[float, float], bag_ahead: float) -> tuple[float, float, float]:
+        """Where the expert stops at the back table, facing it (-x): the bag, ``bag_ahead`` in front of the base,
+        :data:`BAG_ON_TABLE` inside the table's near edge."""
+        return (table[0] + scene.TABLE_HALF[0] - BAG_ON_TABLE + bag_ahead, table[1], math.pi)
+
+    def arrange(self, sim: EmmaSimulation) -> np.ndarray:
+        """``bag_place``: the bag, the products standing in it where the expert put them, held by both grippers at
+        the carry pose the expert lifts it to (the same base-frame poses), closed on its straps while weightless."""
+        if self.segment != "bag_place":
+            return READY_JOINTS.copy()
+        x, y, yaw = self._bag_at_shelf
+        bag = _pose(np.array([x, y, scene.SHELF_LOW_Z]), yaw)  # base frame at the shelf: the robot at the origin
+        joints, lifted = READY_JOINTS.copy(), None
+        for side, sy in (("left", 1.0), ("right", -1.0)):
+            gx, gz = scene.BAG_HANDLE_GRASP  # the strap's grasp site, where the expert pinches it
+            strap_y = sy * (scene.BAG_HALF[1] - scene.BAG_WALL / 2)
+            site = bag @ (gx, strap_y, 2 * scene.BAG_HALF[2] + scene.BAG_HANDLE_HALF[2] + gz, 1.0)
+            grasp = _pose(site[:3], 0.0, pitched_grasp(0.0, GROCERY_GRASP_PITCH))
+            joints[slice(0, 6) if side == "left" else slice(7, 13)], lifted = _grasp_and_lift(
+                side, grasp, bag, BAG_LIFT
+            )
+        poses = {"shopping_bag": lifted}
+        for name, (bx, by) in IN_BAG_XY.items():
+            half = {"juice_pouch": scene.POUCH_HALF, "chip_bag": scene.CHIPS_HALF, "popcorn": scene.POPCORN_HALF}[name]
+            poses[name] = lifted @ _pose(np.array([bx, by, scene.BAG_WALL + half[2] + 0.002]), 0.0)
+        return _close_on(sim, joints, ("left", "right"), poses)
+
+    def reset(self, sim: EmmaSimulation) -> TaskStatus:
+        super().reset(sim)
+        self._bagged: set[str] = set()  # products let go inside the bag
+        self._outside = dict.fromkeys(scene.PRODUCTS, 0)  # steps a bagged product has been out of the bag
+        self._table = sim.data.body("back_table").xpos[:2].copy()
+        self._progress = 0  # stages of the whole task reached
+        if self.segment is not None:
+            self._progress, stages = GROCERY_SEGMENTS[self.segment]
+            self.status = TaskStatus(stages)
+            if self.segment == "bag_place":
+                self._bagged = set(scene.PRODUCTS)
+        return self.status
+
+    def bag_frame(self, point: np.ndarray) -> np.ndarray:
+        """A world point in the shopping bag's body frame (origin at the centre of its bottom)."""
+        bid = self._obj_body["shopping_bag"]
+        return self.sim.data.xmat[bid].reshape(3, 3).T @ (np.asarray(point) - self.sim.data.xpos[bid])
+
+    def in_bag(self, name: str, above: bool = False) -> bool:
+        """The product's centre within the bag's inner walls, between its floor and its rim (+ 2 cm); ``above``:
+        anywhere over the floor (a product let go over the opening falls in)."""
+        x, y, z = self.bag_frame(self.obj_pos(name))
+        (hx, hy, hz), w = scene.BAG_HALF, scene.BAG_WALL
+        return bool(abs(x) < hx - w and abs(y) < hy - w and w < z and (above or z < 2 * hz + 0.02))
+
+    def held_by_both(self, name: str) -> bool:
+        """Both arms hold the object, each between both of its finger pads."""
+        return all(all(self.sim.pad_contact(side, self._obj_geoms[name])) for side in ("left", "right"))
+
+    def bag_on_table(self) -> bool:
+        p = self.obj_pos("shopping_bag")
+        inside = np.abs(p[:2] - self._table) < np.subtract(
+            scene.TABLE_HALF, max(scene.BAG_HALF[:2]) + BACK_TABLE_MARGIN
+        )
+        return bool(inside.all() and abs(p[2] - scene.BACK_TABLE_HEIGHT) < 0.005)  # standing on it, not above it
+
+    def _check(self, st: TaskStatus) -> None:
+        if not self.obj_upright("shopping_bag"):
+            st.failure = "tipped"
+            return
+        for name in self.objects:  # on the floor, or a product off the main board other than into the bag
+            z, off_board = self.obj_pos(name)[2], False
+            if name in scene.PRODUCTS and name not in self._bagged:
+                loose = self.held(name) is None and not self.held_by_both(name) and not self.in_bag(name, above=True)
+                off_board = loose and z < scene.SHELF_MAIN_Z - 0.05
+            if z < scene.SHELF_LOW_Z - 0.1 or off_board:
+                st.failure, st.info["dropped"] = "dropped", name
+                return
+        for name in scene.PRODUCTS:
+            if name in self._bagged:  # out of the bag and not held back in it: spilled
+                out = not self.in_bag(name) and self.held(name) is None and not self.held_by_both(name)
+                self._outside[name] = self._outside[name] + 1 if out else 0
+                if self._outside[name] > DROP_GRACE_STEPS:
+                    st.failure, st.info["spilled"] = "spilled", name
+                    return
+            elif not self._track_carry(name, self.in_bag(name, above=True) or self.held_by_both(name)):
+                return
+        k = self._progress
+        if k == 0:
+            pouch, chips = self.held("juice_pouch"), self.held("chip_bag")
+            if pouch and chips and pouch != chips and self._picked("juice_pouch") and self._picked("chip_bag"):
+                k = 1
+        if k == 1 and all(self._let_go_in_bag(n) for n in ("juice_pouch", "chip_bag")):
+            k = 2
+        lifted = self.obj_pos("popcorn")[2] > self._start["popcorn"][2] + LIFT_HEIGHT
+        if k == 2 and self.held_by_both("popcorn") and lifted:
+            k = 3
+            self._carried["popcorn"] = 0
+        if k == 3 and self._let_go_in_bag("popcorn"):
+            k = 4
+        bag_up = self.obj_pos("shopping_bag")[2] > scene.SHELF_LOW_Z + LIFT_HEIGHT
+        if k == 4 and self.held_by_both("shopping_bag") and bag_up and self._all_in_bag():
+            k = 5
+        if k == 5 and self.bag_on_table() and self.held("shopping_bag") is None and self._all_in_bag():
+            k = 6
+        self._progress = k
+        first = GROCERY_SEGMENTS[self.segment][0] if self.segment is not None else 0
+        st.reached = min(k - first, len(st.stages))
+
+    def _let_go_in_bag(self, name: str) -> bool:
+        if self.in_bag(name) and self.held(name) is None and not self.held_by_both(name):
+            self._bagged.add(name)
+            self._carried.pop(name, None)
+        return name in self._bagged
+
+    def _all_in_bag(self) -> bool:
+        return all(self.in_bag(n) for n in scene.PRODUCTS)
+
+
+TASKS: dict[str, type[Task]] = {
+    "handover_wine": HandoverWine,
+    "table_service": TableService,
+    "push_chair": PushChair,
+    "grocery_shopping": GroceryShopping,
+}
 
 
 class HandoverWineSceneGen(HandoverWine):

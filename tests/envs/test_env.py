@@ -65,11 +65,11 @@ def test_env_config_declares_the_same_features() -> None:
         want = (shape[2], shape[0], shape[1]) if spec["dtype"] == "video" else shape
         assert tuple(feats[key].shape) == tuple(want), key
     with pytest.raises(ValueError, match="not an EMMA task"):
-        EmmaEnvConfig(task="grocery_shopping")
+        EmmaEnvConfig(task="grocery")
 
 
 def test_gym_registration_and_lerobot_make_env(hold_command: np.ndarray) -> None:
-    for task in ("handover_wine", "handover_wine_scene_gen", "table_service", "push_chair"):
+    for task in ("handover_wine", "handover_wine_scene_gen", "table_service", "push_chair", "grocery_shopping"):
         assert gym.spec(gym_id(task)).max_episode_steps == 120 * schema.FPS
     cfg = EmmaEnvConfig(task="handover_wine", episode_length=50, image_size=64)
     vec = make_env(cfg, n_envs=1)["emma"][0]

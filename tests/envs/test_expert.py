@@ -17,7 +17,7 @@ from lerobot_emma.envs.env import EmmaEnv
 from lerobot_emma.envs.expert import ScriptedExpert
 from lerobot_emma.envs.ik import ArmIK, pitched_grasp
 from lerobot_emma.envs.sim import READY_ARM, _subtree_bodies
-from lerobot_emma.envs.tasks import TABLE_SERVICE_SEGMENTS
+from lerobot_emma.envs.tasks import GROCERY_SEGMENTS, TABLE_SERVICE_SEGMENTS
 
 
 def _episode(env: EmmaEnv, seed: int, mode: str) -> tuple[dict, np.ndarray, np.ndarray]:
@@ -75,6 +75,15 @@ def test_mobile_expert_pushes_the_chair_in(seed: int) -> None:
     env.close()
 
 
+@pytest.mark.parametrize("seed", [20])
+def test_mobile_expert_shops_groceries(seed: int) -> None:
+    env = EmmaEnv("grocery_shopping", render_cameras=False)
+    info, bases, _ = _episode(env, seed, "mobile")
+    assert info["is_success"], info
+    assert np.linalg.norm(bases[-1, :2] - bases[0, :2]) > 0.8 and abs(abs(bases[-1, 2]) - math.pi) < 0.1  # turned round
+    env.close()
+
+
 TABLE_SERVICE_SEGMENT_SEEDS = (0, 4, 2, 5)  # static layouts: utensils, utensils_place, croissant, plate_place
 
 
@@ -96,6 +105,15 @@ def test_static_expert_keeps_the_base_still() -> None:
         assert info["is_success"], (seed, info)
         assert np.abs(bases - bases[0]).max() < 1e-9
     assert segments == list(TABLE_SERVICE_SEGMENTS)
+    env.close()
+    env = EmmaEnv("grocery_shopping", static=True, render_cameras=False)
+    segments = []
+    for seed in (0, 1):  # grocery_shopping's two static segments: shelf, bag_place (the bag starts held)
+        info, bases, _ = _episode(env, seed, "static")
+        segments.append(env.task_def.segment)
+        assert info["is_success"], (seed, info)
+        assert np.abs(bases - bases[0]).max() < 1e-9
+    assert segments == list(GROCERY_SEGMENTS)
     env.close()
 
 

@@ -265,3 +265,73 @@ def test_push_chair_has_no_static_segment() -> None:
     with pytest.raises(ValueError, match="push_chair has no arm-only segment: its expert runs in mobile mode only"):
         ScriptedExpert(env.task_def, env.sim, "static")
     env.close()
+
+
+def _run_until_done(env: EmmaEnv, commands) -> dict:
+    info: dict = {}
+    for command in commands:
+        _, _, terminated, _, info = env.step(command)
+        if terminated:
+            break
+    return info
+
+
+def test_grocery_stages_fail_when_violated(hold_command: np.ndarray) -> None:
+    env = EmmaEnv("grocery_shopping", render_cameras=False)
+    try:
+        env.reset(seed=0)
+        info = _run_until_done(env, itertools.repeat(hold_command, 60))
+        assert info["stages_reached"] == 0 and not info["failure"]
+
+        # One product at a time is not the simultaneous grab: the right gripper never closes, the pouch is lifted.
+        env.reset(seed=0)
+        expert = ScriptedExpert(env.task_def, env.sim)
+        lifted = 0.0
+        for _ in range(200):
+            command = expert.act()
+            command[13] = 1.0
+            _, _, terminated, _, info = env.step(command)
+            lifted = max(lifted, env.task_def.obj_pos("juice_pouch")[2] - env.task_def._start["juice_pouch"][2])
+            assert not terminated and info["stages_reached"] == 0, info
+        assert lifted > 0.04
+
+        # A bagged product taken out of the bag again (the test plays the world) is spilled.
+        env.reset(seed=0)
+        expert = ScriptedExpert(env.task_def, env.sim)
+        _run_expert_until(env, expert, 2)
+        adr = env.sim.model.jnt_qposadr[env.sim.model.joint("chip_bag_joint").id]
+        bag = env.task_def.obj_pos("shopping_bag")  # onto the lower board beside the bag
+        env.sim.data.qpos[adr : adr + 3] = (bag[0], bag[1] - 0.35, scene.SHELF_LOW_Z + scene.CHIPS_HALF[2] + 0.01)
+        info = _run_until_done(env, itertools.repeat(expert.act(), 30))
+        assert (info["failure"], env.task_def.status.info) == ("spilled", {"spilled": "chip_bag"}), info
+
+        # The bag knocked over (a twist of one control step), and a product knocked to the floor.
+        for body, wrench, failure in (
+            ("shopping_bag", (0.0, 0.0, 0.0, 0.0, 40.0, 0.0), "tipped"),
+            ("popcorn", (-20.0, 0.0, 0.0, 0.0, 0.0, 0.0), "dropped"),  # off the board's front edge
+        ):
+            env.reset(seed=1)
+            bid = env.sim.model.body(body).id
+            env.sim.data.xfrc_applied[bid] = wrench
+            env.step(hold_command)
+            env.sim.data.xfrc_applied[bid] = 0.0
+            info = _run_until_done(env, itertools.repeat(hold_command, 90))
+            assert info["failure"] == failure and info["stages_reached"] == 0, (body, info)
+    finally:
+        env.close()
+
+
+def test_grocery_bag_counts_as_placed_only_on_the_back_table() -> None:
+    """The expert's episode is a success only once the bag stands on the back table with everything in it."""
+    env = EmmaEnv("grocery_shopping", render_cameras=False)
+    try:
+        env.reset(seed=2)
+        expert = ScriptedExpert(env.task_def, env.sim)
+        info = _run_expert_until(env, expert, 5)
+        assert not info["is_success"] and not env.task_def.bag_on_table()
+        info = _run_expert_until(env, expert, 6)
+        task = env.task_def
+        assert info["is_success"] and task.bag_on_table() and all(task.in_bag(n) for n in scene.PRODUCTS)
+        assert task.obj_pos("shopping_bag")[2] == pytest.approx(scene.BACK_TABLE_HEIGHT, abs=0.01)
+    finally:
+        env.close()
