@@ -758,7 +758,7 @@ class GroceryShopping(Task):
             "popcorn": jitter(sx + 0.09, sy, yaw=0.05),
             "shopping_bag": jitter(sx - scene.SHELF_LOW_AHEAD / 2, sy, d=0.005, yaw=0.03),  # on the lower board
         }
-        table = (-1.6 + rng.uniform(-0.1, 0.1), rng.uniform(-0.2, 0.2))
+        table = (-2.2 + rng.uniform(-0.1, 0.1), rng.uniform(-0.2, 0.2))
         self._bag_at_shelf = objects["shopping_bag"]  # where a held start's bag was lifted from (base frame there)
         robot = (0.0, 0.0, 0.0)
         self.segment = None

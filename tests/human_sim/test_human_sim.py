@@ -406,7 +406,7 @@ def test_table_service_person_serves_the_table_and_alg1_finds_its_phases(tmp_pat
     ``place_*`` stages want it (utensils left of the mat, croissant on the plate, plate on the mat centre, on the
     table top), and Alg. 1 with the paper's values labels the eight segments (MoF >= 0.92, issue target)."""
     from lerobot_emma.envs.tasks import TableService
-    from lerobot_emma.human_sim.motions.table_service import BOTH, LEFT, ON_PLATE, RIGHT, TABLE
+    from lerobot_emma.human_sim.holding import BOTH, LEFT, ON, REST, RIGHT
 
     config = human_sim.HumanDemoConfig(render=False)
     info = human_sim.record_episode(tmp_path / "service", "table_service", 4, config)
@@ -429,7 +429,7 @@ def test_table_service_person_serves_the_table_and_alg1_finds_its_phases(tmp_pat
         held = (holder == hand) & np.isfinite(grips[hand]).all(axis=1)
         assert held.sum() >= 30 and np.ptp(np.linalg.norm(position[held] - grips[hand][held], axis=1)) < 0.01, name
         carried[name] = np.ptp(position[held, 1])
-        assert holder[0] == TABLE
+        assert holder[0] == REST
         np.testing.assert_allclose(position[0], truth["scene"]["objects"][name][:2] + [position[0, 2]], atol=1e-6)
     assert carried["utensils"] > 1.5 and carried["plate"] > 1.5  # from the kitchen to the dining table
     last = {n: np.asarray(frames[f"{n}_position"])[-1] for n in ("utensils", "plate", "croissant_0")}
@@ -441,6 +441,45 @@ def test_table_service_person_serves_the_table_and_alg1_finds_its_phases(tmp_pat
     croissant_off_centre = np.linalg.norm(last["croissant_0"][:2] - last["plate"][:2])
     assert croissant_off_centre < task_scene.PLATE_RADIUS - task_scene.CROISSANT_HALF[0]
     assert last["croissant_0"][2] > last["plate"][2] + task_scene.PLATE_FLOOR
-    assert np.asarray(frames["croissant_0_holder"])[-1] == ON_PLATE
+    assert np.asarray(frames["croissant_0_holder"])[-1] == ON
+    times, _, diag = recording_phases(rec.root, 30.0)
+    assert mean_over_frames(diag.labels, human_sim.ground_truth_phases(rec.root, times)) >= 0.92
+
+
+def test_grocery_person_bags_the_groceries_and_alg1_finds_its_phases(tmp_path: Path) -> None:
+    """Both hands grab the pouch and the chip bag at once and hold them rigidly, the popcorn bag and the shopping
+    bag are carried by both hands, every product ends in the bag and the bag on the back table; Alg. 1 with the
+    paper's values labels the seven segments (MoF >= 0.92)."""
+    from lerobot_emma.envs.tasks import GroceryShopping
+    from lerobot_emma.human_sim.holding import BOTH, LEFT, ON, RIGHT
+
+    info = human_sim.record_episode(tmp_path / "shop", "grocery_shopping", 3, human_sim.HumanDemoConfig(render=False))
+    rec = AriaRecording.from_folder(info.path, require_rgb=False)
+    truth = json.loads((info.path / human_sim.GROUND_TRUTH).read_text())
+    assert [s["phase"] for s in truth["segments"]] == [MANIPULATION] * 5 + [NAVIGATION, MANIPULATION]
+    frames = truth["frames"]
+    ts = np.asarray(frames["tracking_timestamp_us"])
+    palms = palms_in_world(
+        read_wrist_and_palm_poses(rec.wrist_and_palm_poses), read_closed_loop_trajectory(rec.closed_loop_trajectory), ts
+    )
+    grips = {LEFT: palms[:, 0], RIGHT: palms[:, 1], BOTH: palms.mean(axis=1)}
+    holders = {n: np.asarray(frames[f"{n}_holder"]) for n in (*task_scene.PRODUCTS, "shopping_bag")}
+    both_held = (holders["juice_pouch"] == LEFT) & (holders["chip_bag"] == RIGHT)
+    assert both_held.sum() >= 30  # grabbed at once
+    for name, hand in (("juice_pouch", LEFT), ("chip_bag", RIGHT), ("popcorn", BOTH), ("shopping_bag", BOTH)):
+        position = np.asarray(frames[f"{name}_position"])
+        held = (holders[name] == hand) & np.isfinite(grips[hand]).all(axis=1)
+        assert held.sum() >= 30 and np.ptp(np.linalg.norm(position[held] - grips[hand][held], axis=1)) < 0.01, name
+    bag = np.asarray(frames["shopping_bag_position"])
+    assert np.ptp(bag[:, 0]) > 1.5  # carried to the table behind
+    table = truth["scene"]["tables"]["back_table"]
+    assert abs(bag[-1, 2] - task_scene.BACK_TABLE_HEIGHT) < 0.005
+    assert np.all(np.abs(bag[-1, :2] - table) < np.subtract(task_scene.TABLE_HALF, max(task_scene.BAG_HALF[:2])))
+    for name in task_scene.PRODUCTS:  # in the bag, standing on its floor, from the moment each was let go
+        assert holders[name][-1] == ON
+        inside = np.asarray(frames[f"{name}_position"])[-1] - bag[-1]
+        assert np.all(np.abs(inside[:2]) < np.subtract(task_scene.BAG_HALF[:2], task_scene.BAG_WALL)), name
+        assert 0 < inside[2] < 2 * task_scene.BAG_HALF[2], name
+    assert GroceryShopping.name == truth["task"]
     times, _, diag = recording_phases(rec.root, 30.0)
     assert mean_over_frames(diag.labels, human_sim.ground_truth_phases(rec.root, times)) >= 0.92

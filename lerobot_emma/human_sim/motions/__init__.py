@@ -5,4 +5,4 @@ decorated with ``@register_motion("<task>")`` (the task's name in :mod:`lerobot_
 layout and scene it is performed in), and import it below.
 """
 
-from lerobot_emma.human_sim.motions import handover_wine, push_chair, table_service  # noqa: F401
+from lerobot_emma.human_sim.motions import grocery_shopping, handover_wine, push_chair, table_service  # noqa: F401

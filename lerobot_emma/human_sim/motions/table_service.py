@@ -13,10 +13,10 @@ apart along y, both served facing +x, as the robot does (:class:`lerobot_emma.en
 7. ``carry_plate`` (navigation): to the dining table, the plate held level in front of the chest.
 8. ``place_plate`` (manipulation): the plate set down on the mat's centre, the hands back to the sides.
 
-A held object is rigid with its hand (both hands for the plate; the croissant rides on the plate once put there):
-its offset from the palm, in the body frame, is fixed at the grasp. Every palm target of a place is the object's
-target plus that offset, so each object lands where the script puts it, on the table top.
-Ground truth: each object's position per frame and its holder (:data:`HOLDERS`).
+A held object is rigid with its hand (both hands for the plate; the croissant rides on the plate once put there,
+:mod:`lerobot_emma.human_sim.holding`). Every palm target of a place is the object's target plus its offset from the
+palm, so each object lands where the script puts it, on the table top.
+Ground truth: each object's position per frame and its holder (:data:`lerobot_emma.human_sim.holding.HOLDERS`).
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ import numpy as np
 from lerobot_emma.envs import scene as task_scene
 from lerobot_emma.envs.tasks import TableService
 from lerobot_emma.human_sim.config import HumanDemoConfig
+from lerobot_emma.human_sim.holding import BOTH, HOLDERS, LEFT, RIGHT, CarryingScript
 from lerobot_emma.human_sim.locomotion import route, turn_in_place, walk
 from lerobot_emma.human_sim.motion import (
     MANIPULATION,
     NAVIGATION,
     Keyframes,
-    MotionScript,
     MotionState,
     SceneContext,
     Segment,
@@ -43,12 +43,10 @@ from lerobot_emma.human_sim.motion import (
     to_body_frame,
 )
 
-__all__ = ["HOLDERS", "TableServiceMotion"]
+__all__ = ["TableServiceMotion"]
 
 UTENSILS, PLATE = "utensils", "plate"
 CROISSANT = task_scene.CROISSANTS[0]  # the oven's front-right croissant (the robot's right arm takes it too)
-HOLDERS = {"0": "table", "1": "left hand", "2": "right hand", "3": "both hands", "4": "plate"}
-TABLE, LEFT, RIGHT, BOTH, ON_PLATE = range(5)
 PALM_ABOVE = 0.045  # palm centre above a grasp point taken from above (utensils, croissant)
 PALM_OUTSIDE_RIM = 0.024  # palm centre outside the plate's rim, along the palm normal
 STANCE_FROM_EDGE = 0.3  # body centre to the table's near edge while serving
@@ -58,8 +56,10 @@ PLATE_CARRY_X = 0.24  # the carried plate's palms ahead of the body centre (m): 
 
 
 @register_motion("table_service")
-class TableServiceMotion(MotionScript):
+class TableServiceMotion(CarryingScript):
     """The scripted table_service behaviour for one scene (see the module docstring)."""
+
+    carried = (PLATE, UTENSILS, CROISSANT)  # the plate first: the croissant rides on it
 
     def __init__(
         self,
@@ -72,8 +72,7 @@ class TableServiceMotion(MotionScript):
         obstacles: list[tuple[np.ndarray, np.ndarray]],
     ):
         super().__init__(config, rng)
-        self.start = {name: np.asarray(p[:3], dtype=float) for name, p in objects.items()}  # body origins
-        self.start_quat = {name: np.asarray(p[3:], dtype=float) for name, p in objects.items()}  # wxyz
+        self._start_objects(objects)
         self.obstacles = obstacles
         edge = kitchen_xy[0] - task_scene.TABLE_HALF[0] - STANCE_FROM_EDGE
         self.utensils_target = np.array([*TableService.utensils_place_xy(mat_xy), self.start[UTENSILS][2]])
@@ -87,7 +86,6 @@ class TableServiceMotion(MotionScript):
             "dining": np.array([dining_xy[0] - task_scene.TABLE_HALF[0] - STANCE_FROM_EDGE, mat_xy[1] + 0.05, 0.0]),
         }
         self._glances = rng.choice([-1.0, 1.0], 3) * rng.uniform(0.3, 0.6, 3)
-        self._holds: dict[str, list[tuple[float, int, np.ndarray]]] = {}  # object -> (from time, holder, offset)
         self._script()
 
     @classmethod
@@ -136,7 +134,7 @@ class TableServiceMotion(MotionScript):
         t = self._pick(k, t, "rh", CROISSANT, grasp, oven, RIGHT, lift=0.05)  # low: out under the oven's top
         self.segments.append(Segment("pick_croissant", MANIPULATION, t0, t))
         t0 = t
-        t = self._place(k, t, "rh", CROISSANT, self.croissant_target, oven, holder=ON_PLATE)
+        t = self._place(k, t, "rh", CROISSANT, self.croissant_target, oven, on=PLATE)
         self.segments.append(Segment("place_croissant", MANIPULATION, t0, t))
         # 6. pick_plate (manipulation): both palms outside the rim, facing each other
         t0 = t
@@ -223,9 +221,9 @@ class TableServiceMotion(MotionScript):
         name: str,
         target: np.ndarray,
         body: np.ndarray,
-        holder: int = TABLE,
+        on: str = "",
     ) -> float:
-        """Bring ``name`` above ``target``, set it down, let go and withdraw; returns the end time."""
+        """Bring ``name`` above ``target``, set it down (``on`` another object), let go, withdraw; returns the end."""
         offset = self._holds[name][-1][2]  # the object's offset from the palm, body frame
         palm = target - rz(np.array(body[2])) @ offset
         look = math.atan2(palm[1] - body[1], palm[0] - body[0])
@@ -235,7 +233,7 @@ class TableServiceMotion(MotionScript):
         k.set(t, **{hand: to_body_frame(palm + np.array([0.0, 0.0, 0.06]), body)})
         t += 0.5
         k.set(t, **{hand: to_body_frame(palm, body)})
-        self._release(name, t + 0.15, holder)
+        self._release(name, t + 0.15, on)
         t += 0.35
         k.set(t, **{hand: to_body_frame(palm, body)})
         t += 0.5
@@ -274,85 +272,12 @@ class TableServiceMotion(MotionScript):
         self.segments.append(Segment(name, NAVIGATION, t0, t))
         return t
 
-    # ------------------------------------------------------------------ objects
-    def _grab(self, name: str, t: float, holder: int, offset: np.ndarray, body_yaw: float) -> None:
-        """From ``t`` on, ``name`` is held with ``offset`` (world axes, body at ``body_yaw``) from its grip: the palm,
-        or both palms' midpoint for the plate."""
-        holds = self._holds.setdefault(name, [(0.0, TABLE, np.zeros(3), 0.0)])
-        holds.append((t, holder, rz(np.array(-body_yaw)) @ offset, body_yaw))
-
-    def _release(self, name: str, t: float, holder: int = TABLE) -> None:
-        self._holds[name].append((t, holder, np.zeros(3), 0.0))
-
-    def _finish(self, keys: Keyframes, duration: float) -> None:
-        super()._finish(keys, duration)
-        # Where each object comes to rest when let go: its grip's pose at that moment (on the plate: from the plate).
-        self._rest: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
-        for name in (PLATE, UTENSILS, CROISSANT):
-            holds = self._holds[name]
-            for i in range(1, len(holds)):
-                if holds[i][1] in (TABLE, ON_PLATE):
-                    person = self.person_at(np.array([holds[i][0]]))
-                    pos, yaw = self._gripped(person, *holds[i - 1][1:])
-                    if holds[i][1] == ON_PLATE:
-                        pos = pos - self._poses(person, (PLATE,))[PLATE][0][0]
-                    self._rest[(name, i)] = (pos[0], float(yaw[0]))
-
-    def _gripped(
-        self, person: MotionState, holder: int, offset: np.ndarray, yaw_at_grasp: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Positions (N, 3) and yaw changes (N,) of an object gripped by ``holder`` with ``offset``."""
-        grip = {LEFT: person.palm[:, 0], RIGHT: person.palm[:, 1], BOTH: person.palm.mean(axis=1)}[holder]
-        yaw = person.body[:, 2]
-        return grip + np.einsum("nij,j->ni", rz(yaw), offset), yaw - yaw_at_grasp
-
-    def _poses(
-        self, person: MotionState, names: tuple[str, ...] = (PLATE, UTENSILS, CROISSANT)
-    ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Objects' positions (N, 3) and yaw changes from their start (N,) at the person's times (the plate first:
-        the croissant may ride on it)."""
-        t, out = person.t, {}
-        for name in names:
-            pos, dyaw = np.repeat(self.start[name][None], len(t), axis=0), np.zeros(len(t))
-            holds = self._holds[name]
-            for i, (t_from, holder, offset, yaw_at_grasp) in enumerate(holds):
-                span = (t >= t_from) & (t < (holds[i + 1][0] if i + 1 < len(holds) else np.inf))
-                if not span.any() or i == 0:
-                    continue
-                if holder in (LEFT, RIGHT, BOTH):
-                    p, d = self._gripped(person, holder, offset, yaw_at_grasp)
-                    pos[span], dyaw[span] = p[span], d[span]
-                else:
-                    rest, d = self._rest[(name, i)]
-                    pos[span] = rest + (out[PLATE][0][span] if holder == ON_PLATE else 0.0)
-                    dyaw[span] = d + (out[PLATE][1][span] if holder == ON_PLATE else 0.0)
-            out[name] = (pos, dyaw)
-        return out
-
-    def holder_at(self, name: str, t: np.ndarray) -> np.ndarray:
-        """Who holds ``name`` at times ``t`` (keys of :data:`HOLDERS`)."""
-        times = np.array([h[0] for h in self._holds[name]])
-        holders = np.array([h[1] for h in self._holds[name]])
-        return holders[np.searchsorted(times, np.asarray(t, dtype=float), side="right") - 1]
-
-    def objects_at(self, person: MotionState) -> dict[str, np.ndarray]:
-        out = {}
-        for name, (pos, dyaw) in self._poses(person).items():
-            w, x, y, z = self.start_quat[name]
-            c, s = np.cos(dyaw / 2), np.sin(dyaw / 2)  # a turn about z, then the start orientation
-            quat = np.column_stack([c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w])
-            out[name] = np.column_stack([pos, quat])
-        return out
-
     def truth(self, state: MotionState) -> TaskTruth:
         return TaskTruth(
             scene={
                 "utensils_target": self.utensils_target,
                 "plate_target": self.plate_target,
             },
-            frames={
-                **{f"{name}_position": state.objects[name][:, :3] for name in (UTENSILS, PLATE, CROISSANT)},
-                **{f"{name}_holder": self.holder_at(name, state.t) for name in (UTENSILS, PLATE, CROISSANT)},
-            },
+            frames=self.carried_truth(state),
             legends={"holders": HOLDERS},
         )
