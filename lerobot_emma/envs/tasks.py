@@ -729,10 +729,10 @@ class GroceryShopping(Task):
 
     The robot faces the shelf: the juice pouch (left) and the chip bag (right) on the main board, the large popcorn
     bag in its centre, the open shopping bag on the lower board in front; the back table is a low one
-    (:data:`scene.BACK_TABLE_HEIGHT`). Stages: ``grab_pouch_and_chips`` (held by
-    one arm each and lifted at the same time), ``bag_pouch_and_chips`` (both let go inside the bag),
-    ``pick_popcorn`` (held by both arms, lifted), ``bag_popcorn``, ``lift_bag`` (by both handle straps, every
-    product inside, :data:`LIFT_HEIGHT` up), ``place_bag`` (standing on the back table, let go, every product
+    (:data:`scene.BACK_TABLE_HEIGHT`). Stages: ``grab_pouch_and_chips`` (held by one arm each and lifted at the same
+    time), ``bag_pouch_and_chips`` (both let go inside the bag), ``pick_popcorn`` (held by both arms, lifted),
+    ``bag_popcorn``, ``lift_bag`` (by both handle straps, every product inside, :data:`LIFT_HEIGHT` up),
+    ``place_bag`` (standing on the back table, let go at most :data:`SET_DOWN_HEIGHT` above it, every product
     inside). A product that leaves the bag after it was bagged fails as ``spilled``; one off the main board other
     than into the bag, or anything on the floor, as ``dropped``; a bag on its side as ``tipped``. Static layouts
     (:data:`GROCERY_SEGMENTS`): ``shelf`` and ``bag_place``, each from where the mobile expert stands.
@@ -808,6 +808,7 @@ class GroceryShopping(Task):
         self._outside = dict.fromkeys(scene.PRODUCTS, 0)  # steps a bagged product has been out of the bag
         self._table = sim.data.body("back_table").xpos[:2].copy()
         self._progress = 0  # stages of the whole task reached
+        self._bag_let_go_at = self.obj_pos("shopping_bag")[2]  # the bag's height when last held
         if self.segment is not None:
             self._progress, stages = GROCERY_SEGMENTS[self.segment]
             self.status = TaskStatus(stages)
@@ -875,7 +876,10 @@ class GroceryShopping(Task):
         bag_up = self.obj_pos("shopping_bag")[2] > scene.SHELF_LOW_Z + LIFT_HEIGHT
         if k == 4 and self.held_by_both("shopping_bag") and bag_up and self._all_in_bag():
             k = 5
-        if k == 5 and self.bag_on_table() and self.held("shopping_bag") is None and self._all_in_bag():
+        if self.held("shopping_bag") is not None:
+            self._bag_let_go_at = self.obj_pos("shopping_bag")[2]
+        set_down = self._bag_let_go_at < scene.BACK_TABLE_HEIGHT + SET_DOWN_HEIGHT  # not dropped onto the table
+        if k == 5 and self.bag_on_table() and set_down and self.held("shopping_bag") is None and self._all_in_bag():
             k = 6
         self._progress = k
         first = GROCERY_SEGMENTS[self.segment][0] if self.segment is not None else 0

@@ -97,24 +97,20 @@ def test_static_expert_keeps_the_base_still() -> None:
         assert np.abs(bases - bases[0]).max() < 1e-9
     assert segments == ["pick", "handover"]
     env.close()
-    env = EmmaEnv("table_service", static=True, render_cameras=False)
-    segments = []
-    for seed in TABLE_SERVICE_SEGMENT_SEEDS:
-        info, bases, _ = _episode(env, seed, "static")
-        segments.append(env.task_def.segment)
-        assert info["is_success"], (seed, info)
-        assert np.abs(bases - bases[0]).max() < 1e-9
-    assert segments == list(TABLE_SERVICE_SEGMENTS)
-    env.close()
-    env = EmmaEnv("grocery_shopping", static=True, render_cameras=False)
-    segments = []
-    for seed in (0, 1):  # grocery_shopping's two static segments: shelf, bag_place (the bag starts held)
-        info, bases, _ = _episode(env, seed, "static")
-        segments.append(env.task_def.segment)
-        assert info["is_success"], (seed, info)
-        assert np.abs(bases - bases[0]).max() < 1e-9
-    assert segments == list(GROCERY_SEGMENTS)
-    env.close()
+    # grocery_shopping's seeds 0, 1: its segments shelf and bag_place (the bag starts held)
+    for task, seeds, names in (
+        ("table_service", TABLE_SERVICE_SEGMENT_SEEDS, TABLE_SERVICE_SEGMENTS),
+        ("grocery_shopping", (0, 1), GROCERY_SEGMENTS),
+    ):
+        env = EmmaEnv(task, static=True, render_cameras=False)
+        segments = []
+        for seed in seeds:
+            info, bases, _ = _episode(env, seed, "static")
+            segments.append(env.task_def.segment)
+            assert info["is_success"], (task, seed, info)
+            assert np.abs(bases - bases[0]).max() < 1e-9
+        assert segments == list(names)
+        env.close()
 
 
 def test_static_expert_picks_with_the_right_arm_when_the_glass_is_left() -> None:

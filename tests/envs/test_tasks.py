@@ -335,3 +335,12 @@ def test_grocery_bag_counts_as_placed_only_on_the_back_table() -> None:
         assert task.obj_pos("shopping_bag")[2] == pytest.approx(scene.BACK_TABLE_HEIGHT, abs=0.01)
     finally:
         env.close()
+    # Dropped from the carry height (the static held start, grippers opened at once), it is not set down.
+    env = EmmaEnv("grocery_shopping", static=True, render_cameras=False)
+    try:
+        env.reset(seed=1)
+        assert env.task_def.segment == "bag_place"
+        info = _open_grippers_and_wait(env, ScriptedExpert(env.task_def, env.sim, "static"), steps=60)
+        assert not info["is_success"] and env.task_def.obj_pos("shopping_bag")[2] < scene.BACK_TABLE_HEIGHT + 0.01
+    finally:
+        env.close()
