@@ -314,7 +314,7 @@ def test_cli_writes_seeded_episodes(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     [
         (["--episodes=0"], "--episodes must be >= 1"),
         (["--seed=-1"], "--seed must be >= 0"),
-        (["--task=fly_to_mars"], "--task must be one of handover_wine"),
+        (["--task=fly_to_mars"], "--task must be one of grocery_shopping, handover_wine"),
         (["--sim.fps=0"], "HumanDemoConfig.fps"),
         (["--sim.image_size=4"], "HumanDemoConfig.image_size"),
         (["--episodes=two"], "`episodes`: Couldn't parse 'two'"),
