@@ -447,8 +447,10 @@ class ScriptedExpert:
             "left": self.to_base(site("juice_pouch_grasp").xpos),
             "right": self.to_base(site("chip_bag_grasp").xpos),
         }
-        below = {"left": scene.POUCH_HALF, "right": scene.CHIPS_HALF}  # grasp site to the product's bottom
-        below = {s_: 2 * h[2] - scene.PRODUCT_GRASP_BELOW_TOP for s_, h in below.items()}
+        below = {
+            s_: 2 * scene.PRODUCT_HALF[n][2] - scene.PRODUCT_GRASP_BELOW_TOP
+            for s_, n in (("left", "juice_pouch"), ("right", "chip_bag"))
+        }  # grasp site to the product's bottom
         yield from self.grip_both(1.0, 3)
         yield from self.arms_to({s_: (p + back, rot) for s_, p in grasps.items()})
         yield from self.arms_to({s_: (p, rot) for s_, p in grasps.items()}, speed=0.08)

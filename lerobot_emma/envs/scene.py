@@ -108,6 +108,7 @@ BAG_WALL = 0.005
 BAG_HANDLE_HALF = (0.04, 0.005, 0.03)  # a strap on each short (+-y) wall, rising above the rim; pinched across y
 BAG_HANDLE_GRASP = (-0.03, 0.01)  # grasp sites, (x, z) from a strap's centre: its front part (the palm clears it)
 PRODUCTS = ("juice_pouch", "chip_bag", "popcorn")
+PRODUCT_HALF = {"juice_pouch": POUCH_HALF, "chip_bag": CHIPS_HALF, "popcorn": POPCORN_HALF}  # box half sizes
 PRODUCT_GRASP_BELOW_TOP = 0.03  # the pouch's and the chip bag's grasp sites: below the top,
 PRODUCT_GRASP_DEPTH = 0.025  # and behind the front face
 CHAIR_SEAT = (0.23, 0.23, 0.03, 0.48)  # seat half sizes (x, y, z) and centre height
@@ -417,10 +418,11 @@ def _add_shelf(world: ET.Element, x: float, y: float) -> None:
 
 def _add_product(world: ET.Element, name: str, x: float, y: float, yaw: float) -> None:
     """A grocery product standing on the shelf's main board: ``juice_pouch``, ``chip_bag`` or ``popcorn``."""
-    half, mass, rgba = {
-        "juice_pouch": (POUCH_HALF, 0.12, "0.95 0.55 0.1 1"),
-        "chip_bag": (CHIPS_HALF, 0.08, "0.85 0.15 0.15 1"),
-        "popcorn": (POPCORN_HALF, 0.25, "0.95 0.9 0.35 1"),
+    half = PRODUCT_HALF[name]
+    mass, rgba = {
+        "juice_pouch": (0.12, "0.95 0.55 0.1 1"),
+        "chip_bag": (0.08, "0.85 0.15 0.15 1"),
+        "popcorn": (0.25, "0.95 0.9 0.35 1"),
     }[name]
     body = _free_body(world, name, x, y, SHELF_MAIN_Z + half[2], yaw)
     product = {**_WORLD, "condim": "4", "friction": "1.2 0.05 0.001", "rgba": rgba}

@@ -798,8 +798,7 @@ class GroceryShopping(Task):
             )
         poses = {"shopping_bag": lifted}
         for name, (bx, by) in IN_BAG_XY.items():
-            half = {"juice_pouch": scene.POUCH_HALF, "chip_bag": scene.CHIPS_HALF, "popcorn": scene.POPCORN_HALF}[name]
-            poses[name] = lifted @ _pose(np.array([bx, by, scene.BAG_WALL + half[2] + 0.002]), 0.0)
+            poses[name] = lifted @ _pose(np.array([bx, by, scene.BAG_WALL + scene.PRODUCT_HALF[name][2] + 0.002]), 0.0)
         return _close_on(sim, joints, ("left", "right"), poses)
 
     def reset(self, sim: EmmaSimulation) -> TaskStatus:

@@ -112,10 +112,7 @@ class GroceryShoppingMotion(CarryingScript):
             """Carry the held products over their places in the bag, lower them onto its floor, let go, withdraw."""
             targets = {}
             for hand, name in names.items():
-                half = {"juice_pouch": task_scene.POUCH_HALF, "chip_bag": task_scene.CHIPS_HALF}.get(
-                    name, task_scene.POPCORN_HALF
-                )
-                spot = bag + (*IN_BAG_XY[name], task_scene.BAG_WALL + half[2])
+                spot = bag + (*IN_BAG_XY[name], task_scene.BAG_WALL + task_scene.PRODUCT_HALF[name][2])
                 targets[hand] = palms[hand] + (spot - self.start[name])  # the palm keeps its offset to the product
             t += 1.0
             k.set(t, pitch=pitch_bag, **{h: local(p + (0.0, 0.0, 0.12)) for h, p in targets.items()})
