@@ -21,6 +21,7 @@ import numpy as np
 
 from lerobot_emma.learn_protocol import CHECKPOINT_RULE, CheckpointScore, SeedPlan
 from lerobot_emma.report import (
+    collision_counts,
     comparison_rows,
     ego_framing,
     failure_counts,
@@ -316,6 +317,7 @@ def write_learn_results(run: LearnRun, results_dir: Path, name: str) -> Path:
                 "test": {
                     "stages": tests[v.name],
                     "failures_per_stage": failure_counts(v.test, names),
+                    "collisions": collision_counts(v.test),
                     "held_on_non_finite_input": v.test_held,
                     "episodes": v.test,
                 },
@@ -491,6 +493,14 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
             "",
             "`timeout`: the trial ran out of control steps; the others are the task's checks (`envs/tasks.py`).",
         ]
+        collided = [(variant, r) for variant, v in variants.items() for r in v["test"].get("collisions", [])]
+        if collided:
+            lines += ["", "What touched in each collision:", ""]
+            lines += ["| configuration | stage | robot geom | world geom | episodes |", "|---|---|---|---|---|"]
+            lines += [
+                f"| {variant} | {r['stage']} | `{r['robot_geom']}` | `{r['world_geom']}` | {r['episodes']} |"
+                for variant, r in collided
+            ]
     else:
         lines.append("No test trial failed.")
     for variant, v in variants.items():

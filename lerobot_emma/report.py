@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from lerobot_emma.envs.env import OUTCOME_LOG  # noqa: E402
+from lerobot_emma.envs.env import COLLISION_LOG, OUTCOME_LOG  # noqa: E402
 from lerobot_emma.policies.emma.modeling_emma import HELD_LOG  # noqa: E402
 from lerobot_emma.success_stats import (  # noqa: E402
     clopper_pearson,
@@ -36,6 +36,7 @@ from lerobot_emma.success_stats import (  # noqa: E402
 _TOKEN = re.compile(r"(?P<key>[A-Za-z_][\w/.]*):(?P<value>-?[\d.]+(?:e-?\d+)?)(?P<suffix>[KMBT]?)\b")
 _SUFFIX = {"": 1, "K": 1e3, "M": 1e6, "B": 1e9, "T": 1e12}
 _OUTCOME = re.compile(re.escape(OUTCOME_LOG).replace(re.escape("%s"), r"(\S+)"))
+_COLLISION = re.compile(re.escape(COLLISION_LOG).replace(re.escape("%s"), r"(\S+)"))
 _HELD = re.compile(re.escape(HELD_LOG).replace(re.escape("%d"), r"(\d+)"))
 _STAMP = r"(?P<time>\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)\s+\S+\s+"  # init_logging: "INFO <date> <file:line> msg"
 _TRAIN_START = re.compile(_STAMP + r"Start offline training")
@@ -175,12 +176,14 @@ def episode_outcomes(eval_info: Mapping, log_text: str, first_seed: int, stage_n
     """Per evaluation episode (episode ``i`` on seed ``first_seed + i``): stages reached and how it ended.
 
     ``result`` is ``success``, the env's failure reason (``collision``, ``dropped``, ``unsafe``, ...) or ``timeout``
-    (no outcome line: the episode ran out of ``--env.episode_length``); ``stage`` is the subtask it ended in.
-    The log's seeds and results must agree with ``eval_info.json``'s rewards: a mismatch is an error.
+    (no outcome line: the episode ran out of ``--env.episode_length``); ``stage`` is the subtask it ended in; a
+    collision also names the geoms that touched (``touched``: robot geom, world geom). The log's seeds and results
+    must agree with ``eval_info.json``'s rewards: a mismatch is an error.
     """
     reached = stages_reached(eval_info, len(stage_names))
     seeds = range(first_seed, first_seed + len(reached))
     ended = {int(m[1]): m[2] for m in _OUTCOME.finditer(log_text) if m[1].isdigit()}
+    touched = {int(m[1]): [m[2], m[3]] for m in _COLLISION.finditer(log_text) if m[1].isdigit()}
     stray = sorted(set(ended) - set(seeds))
     if stray:
         raise ValueError(f"lerobot-eval log: episodes on seeds {stray}, outside {seeds.start}..{seeds[-1]}")
@@ -191,7 +194,20 @@ def episode_outcomes(eval_info: Mapping, log_text: str, first_seed: int, stage_n
             raise ValueError(f"seed {seed}: the log says {result!r} but eval_info.json has {k} stages reached")
         stage = "done" if result == "success" else stage_names[k]
         rows.append({"seed": seed, "stages_reached": k, "result": result, "stage": stage})
+        if seed in touched:
+            rows[-1]["touched"] = touched[seed]
     return rows
+
+
+def collision_counts(outcomes: Sequence[Mapping]) -> list[dict]:
+    """(stage, robot geom, world geom, episodes) of the episodes that ended in a collision, most frequent first."""
+    counts: dict[tuple[str, str, str], int] = {}
+    for o in outcomes:
+        if "touched" in o:
+            key = (o["stage"], *o["touched"])
+            counts[key] = counts.get(key, 0) + 1
+    rows = [{"stage": s, "robot_geom": r, "world_geom": w, "episodes": n} for (s, r, w), n in counts.items()]
+    return sorted(rows, key=lambda row: -row["episodes"])
 
 
 def held_commands(log_text: str) -> dict[str, int]:

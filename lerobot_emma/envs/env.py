@@ -21,7 +21,8 @@ and converters' implementation). Action: the 16-D robot command (``schema.ROBOT_
 failure, :data:`REJECTED_COMMAND`.
 ``info``: ``is_success``, ``stage`` (current subtask), ``stages_reached``, ``stage_names``, ``failure``.
 ``lerobot-eval`` keeps only ``is_success`` and the rewards, so a terminated episode also logs how it ended
-(:data:`OUTCOME_LOG`: seed, ``success`` or the failure reason, stage); an episode without that line timed out.
+(:data:`OUTCOME_LOG`: seed, ``success`` or the failure reason, stage); an episode without that line timed out. A
+collision also logs the robot geom and the world geom that touched (:data:`COLLISION_LOG`).
 """
 
 from __future__ import annotations
@@ -42,12 +43,14 @@ from lerobot_emma.envs.tasks import Task, TaskStatus, make_task
 from lerobot_emma.robot_command import CommandRejected
 from lerobot_emma.robot_observation import RobotObservationBuilder
 
-__all__ = ["OBS_KEY_TO_FEATURE", "OUTCOME_LOG", "EmmaEnv", "apply_layout"]
+__all__ = ["COLLISION_LOG", "OBS_KEY_TO_FEATURE", "OUTCOME_LOG", "EmmaEnv", "apply_layout"]
 
 logger = logging.getLogger(__name__)
 
 #: Logged when an episode terminates, with its reset seed, ``success`` or the failure reason, and the stage.
 OUTCOME_LOG = "emma env: episode on seed %s ended: %s at stage %s"
+#: Logged after :data:`OUTCOME_LOG` when an episode ends in a collision: its seed, the robot geom and the world geom.
+COLLISION_LOG = "emma env: episode on seed %s collided: %s touched %s"
 #: Failure reason of an episode whose policy sent a command ``robot_command.check_command`` rejects.
 REJECTED_COMMAND = "rejected_command"
 
@@ -168,6 +171,8 @@ class EmmaEnv(gym.Env):
         terminated = status.done
         if terminated and not was_done:
             logger.info(OUTCOME_LOG, self._episode_seed, status.failure or "success", status.stage)
+            if "collision" in status.info:
+                logger.info(COLLISION_LOG, self._episode_seed, *status.info["collision"])
         reward = float(status.reached) / len(status.stages)
         return self._observation(), reward, terminated, False, self._info()
 

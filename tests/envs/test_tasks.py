@@ -7,12 +7,13 @@ table), except where the test itself plays the world (the person stepping too cl
 from __future__ import annotations
 
 import itertools
+import logging
 
 import numpy as np
 import pytest
 
 from lerobot_emma.envs import scene
-from lerobot_emma.envs.env import EmmaEnv
+from lerobot_emma.envs.env import COLLISION_LOG, EmmaEnv
 from lerobot_emma.envs.expert import ScriptedExpert
 from lerobot_emma.envs.sim import READY_ARM
 from lerobot_emma.envs.tasks import (
@@ -53,7 +54,10 @@ def test_holding_still_reaches_no_stage(physics_env: EmmaEnv, hold_command: np.n
     assert not terminated and info["stages_reached"] == 0 and reward == 0.0 and not info["is_success"]
 
 
-def test_chassis_collision_fails_current_subtask(physics_env: EmmaEnv, hold_command: np.ndarray) -> None:
+def test_chassis_collision_fails_current_subtask(
+    physics_env: EmmaEnv, hold_command: np.ndarray, caplog: pytest.LogCaptureFixture
+) -> None:
+    caplog.set_level(logging.INFO, logger="lerobot_emma.envs.env")
     physics_env.reset(seed=0)
     command = hold_command
     command[14] = 0.5  # straight into the table: the raised arms reach it first
@@ -63,7 +67,9 @@ def test_chassis_collision_fails_current_subtask(physics_env: EmmaEnv, hold_comm
             break
     assert terminated and info["failure"] == "collision" and info["stage"] == "pick_glass"
     assert not info["is_success"]
-    assert physics_env.task_def.status.info["collision"][1].startswith("table_")  # (robot geom, the table it hit)
+    robot_geom, world_geom = physics_env.task_def.status.info["collision"]
+    assert world_geom.startswith("table_") and physics_env.sim.model.geom(robot_geom).id >= 0  # the table it hit
+    assert COLLISION_LOG % (0, robot_geom, world_geom) in caplog.text  # named in the evaluation report
 
 
 def test_dropped_glass_fails_navigation_stage(physics_env: EmmaEnv) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_emma.envs.env import OUTCOME_LOG
+from lerobot_emma.envs.env import COLLISION_LOG, OUTCOME_LOG
 from lerobot_emma.learn_protocol import (
     MOBILE_SEED,
     STATIC_SEED,
@@ -23,6 +23,7 @@ from lerobot_emma.learn_report import time_split
 from lerobot_emma.policies.emma.modeling_emma import HELD_LOG
 from lerobot_emma.report import (
     checkpoint_train_seconds,
+    collision_counts,
     comparison_rows,
     episode_outcomes,
     failure_counts,
@@ -74,19 +75,29 @@ def test_episode_outcomes_join_eval_info_and_the_env_log() -> None:
             "INFO 2026-01-01 10:00:00 env.py:150 " + OUTCOME_LOG % (5000, "dropped", "reach_person"),
             "progress\rINFO 2026-01-01 10:00:09 env.py:150 " + OUTCOME_LOG % (5002, "success", "done"),
             "INFO 2026-01-01 10:00:09 env.py:150 " + OUTCOME_LOG % (None, "collision", "pick_glass"),  # autoreset
+            "INFO 2026-01-01 10:00:10 env.py:150 " + OUTCOME_LOG % (5003, "collision", "reach_person"),
+            "INFO 2026-01-01 10:00:10 env.py:152 " + COLLISION_LOG % (5003, "left/gripper", "table_top"),
+            "INFO 2026-01-01 10:00:11 env.py:150 " + OUTCOME_LOG % (5004, "collision", "reach_person"),
+            "INFO 2026-01-01 10:00:11 env.py:152 " + COLLISION_LOG % (5004, "left/gripper", "table_top"),
         ]
     )
-    outcomes = episode_outcomes(_eval_info([1 / 3, 0.0, 1.0]), log, 5000, STAGES)
+    outcomes = episode_outcomes(_eval_info([1 / 3, 0.0, 1.0, 1 / 3, 1 / 3]), log, 5000, STAGES)
     assert [(o["seed"], o["result"], o["stage"]) for o in outcomes] == [
         (5000, "dropped", "reach_person"),
         (5001, "timeout", "pick_glass"),
         (5002, "success", "done"),
+        (5003, "collision", "reach_person"),
+        (5004, "collision", "reach_person"),
     ]
+    assert outcomes[3]["touched"] == ["left/gripper", "table_top"] and "touched" not in outcomes[0]
     assert failure_counts(outcomes, STAGES) == {
         "pick_glass": {"timeout": 1},
-        "reach_person": {"dropped": 1},
+        "reach_person": {"dropped": 1, "collision": 2},
         "handover": {},
     }
+    assert collision_counts(outcomes) == [
+        {"stage": "reach_person", "robot_geom": "left/gripper", "world_geom": "table_top", "episodes": 2}
+    ]
     with pytest.raises(ValueError, match="outside 5000..5002"):
         episode_outcomes(_eval_info([0.0, 0.0, 0.0]), OUTCOME_LOG % (9000, "dropped", "pick_glass"), 5000, STAGES)
     with pytest.raises(ValueError, match="seed 5001: the log says 'timeout' but eval_info.json has 3 stages"):
