@@ -20,7 +20,8 @@ px and merged; ``lerobot-train --policy.preset=cpu`` keeping several checkpoints
 validation seeds, the best (by validation only) once on the 50 test seeds; the same for a control trained on static +
 mobile robot demonstrations (no human data). Its results go to ``--results_dir`` (``docs/results``:
 ``handover_wine_learn.md`` / ``.json`` / figures and the chosen checkpoint, :mod:`lerobot_emma.learn_report`).
-An interrupted run resumes: finished stages are reused and ``lerobot-train`` resumes from its last checkpoint.
+An interrupted run resumes: finished stages are reused and ``lerobot-train`` resumes from its last checkpoint (a
+larger ``--steps`` extends a finished training run the same way, its earlier checkpoints kept).
 Example::
 
     lerobot-emma-demo --out=outputs/demo --scale=tiny --clean=true
@@ -357,7 +358,8 @@ class Pipeline:
         )
 
     def train(self, name: str, dataset: Path, extra: tuple[str, ...] = ()) -> Path:
-        """Train (or resume from the last checkpoint of an interrupted run); returns the final checkpoint."""
+        """Train (or resume from the last checkpoint of an interrupted or shorter run, up to this scale's steps);
+        returns the final checkpoint."""
         out = self.work / f"train_{name}"
         final = get_step_checkpoint_dir(out, self.scale.steps, self.scale.steps) / PRETRAINED_MODEL_DIR
         last = out / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK / PRETRAINED_MODEL_DIR / TRAIN_CONFIG_NAME
@@ -365,6 +367,7 @@ class Pipeline:
         title = f"train {name} with lerobot-train"
         if not final.exists() and last.exists():
             cmd = [str(BIN / "lerobot-train"), f"--config_path={last}", "--resume=true"]
+            cmd += [f"--steps={self.scale.steps}", f"--save_freq={self.scale.steps // self.scale.checkpoints}"]
             log = self.work / f"train_{name}.resume{len(logs)}.log"
             self.run(f"{title} (resumed from {last.parents[1].resolve().name})", cmd, final, log=log)
             return final
@@ -813,7 +816,7 @@ class DemoConfig:
     scale: str = "default"
     # Override the evaluation episodes per variant (learn: the test seeds, from 9000).
     trials: int | None = None
-    # Override the training steps.
+    # Override the training steps (more than a finished run's: it resumes from its last checkpoint).
     steps: int | None = None
     # Override every demonstration count (human, static and mobile robot episodes).
     episodes: int | None = None

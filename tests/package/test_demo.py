@@ -6,6 +6,7 @@ lerobot-edit-dataset, the resize tool, lerobot-train, lerobot-eval) in subproces
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import sys
@@ -82,6 +83,29 @@ def test_stage_timings_are_this_runs_stages(tmp_path: Path) -> None:
     timings = pipe.stage_timings()
     assert list(timings) == ["reused stage", "fresh stage"] and timings["reused stage"] == 5.0
     assert json.loads((work / "timings.json").read_text())["earlier stage"] == 60.0  # kept, only not reported
+
+
+def test_training_resumes_up_to_the_scales_steps(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run interrupted, or finished at fewer steps, resumes from its last checkpoint with this scale's steps and
+    checkpoint interval: lerobot-train otherwise keeps the checkpoint's own (the CLI overrides its config)."""
+    scale = dataclasses.replace(demo.SCALES["tiny"], steps=40, checkpoints=2)
+    pipe = demo.Pipeline(tmp_path, "tiny", scale, "cpu")
+    last = pipe.work / "train_emma" / "checkpoints" / "000020"
+    (last / "pretrained_model").mkdir(parents=True)
+    (last / "pretrained_model" / "train_config.json").write_text("{}")
+    (last.parent / "last").symlink_to(last.name)
+    ran = []
+    monkeypatch.setattr(pipe, "run", lambda title, cmd, done, log=None: ran.append((title, cmd, done)))
+    final = pipe.train("emma", tmp_path / "cotrain")
+    [(title, cmd, done)] = ran
+    assert title == "train emma with lerobot-train (resumed from 000020)" and done == final
+    assert final == pipe.work / "train_emma" / "checkpoints" / "000040" / "pretrained_model"
+    assert cmd[1:] == [
+        f"--config_path={last.parent / 'last' / 'pretrained_model' / 'train_config.json'}",
+        "--resume=true",
+        "--steps=40",
+        "--save_freq=20",
+    ]
 
 
 @pytest.mark.slow(seconds=140)
