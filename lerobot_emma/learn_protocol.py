@@ -53,9 +53,13 @@ CHECKPOINT_RULE = (
 # manipulation at every re-plan with the glass in hand). Its base leaves a manipulation phase by the CPU preset's
 # ``phase_switch=wait``: the paper's ramp turned run 8's base during the reach, and ``wait`` was chosen over it on
 # validation in runs 9 to 12. The expert's acceleration limits, a candidate in runs 10 to 12, were chosen once (run
-# 10: 21/50 picks, run 9 without them 20/50) and tied ``wait`` alone on validation after that.
+# 10: 21/50 picks, run 9 without them 20/50) and tied ``wait`` alone on validation after that. Whether the arms finish
+# their motion before the base moves (``--policy.arm_settle_speed``): run 13's phase head predicted navigation while
+# the arm was still lifting the glass (its joints head moving it at 0.57 rad/s, 0.24 once at the carry pose, on
+# validation seed 5000), so the arm held out over the table while the base turned into it.
+_SETTLE = "--policy.arm_settle_speed=0.3"
 INFERENCE_CANDIDATES: dict[str, tuple[tuple[str, ...], ...]] = {
-    "emma": ((), ("--policy.navigation_latch=true",)),
+    "emma": ((), ("--policy.navigation_latch=true",), (_SETTLE,), ("--policy.navigation_latch=true", _SETTLE)),
     "control": ((),),
 }
 

@@ -10,7 +10,15 @@ import numpy as np
 
 from lerobot_emma.geometry import se2_relative, wrap_angle
 
-__all__ = ["PHASE_SWITCHES", "REST_HEADING_RAD", "REST_XY_M", "arm_hold_mask", "chunk_at_rest", "modulate_navigation"]
+__all__ = [
+    "PHASE_SWITCHES",
+    "REST_HEADING_RAD",
+    "REST_XY_M",
+    "arm_hold_mask",
+    "arms_moving",
+    "chunk_at_rest",
+    "modulate_navigation",
+]
 
 # How the base leaves a manipulation phase (``EmmaConfig.phase_switch``).
 PHASE_SWITCHES = ("ramp", "wait")
@@ -43,6 +51,18 @@ def chunk_at_rest(nav_chunks: np.ndarray) -> np.ndarray:
         raise ValueError(f"nav_chunks must have shape (B, K, 3), got {nav.shape}")
     end = nav[:, -1]
     return (np.hypot(end[:, 0], end[:, 1]) < REST_XY_M) & (np.abs(wrap_angle(end[:, 2])) < REST_HEADING_RAD)
+
+
+def arms_moving(joints: np.ndarray, reference: np.ndarray, steps: int, fps: float, speed: float) -> np.ndarray:
+    """Boolean (B,): the predicted arm targets ``joints`` (B, K, 14) move faster than ``speed`` (rad/s; grippers in
+    opening fraction/s) from the current targets ``reference`` (B, 14) over the ``steps`` executed before re-planning:
+    ``max |joints[:, steps - 1] - reference| * fps / steps > speed``."""
+    q, ref = np.asarray(joints, dtype=float), np.asarray(reference, dtype=float)
+    if q.ndim != 3 or ref.shape != (q.shape[0], q.shape[2]) or not 1 <= steps <= q.shape[1]:
+        raise ValueError(
+            f"joints (B, K, J) with reference (B, J) and 1 <= steps <= K, got {q.shape}, {ref.shape}, {steps}"
+        )
+    return np.abs(q[:, steps - 1] - ref).max(axis=1) * fps / steps > speed
 
 
 def modulate_navigation(nav_chunk: np.ndarray, phases: np.ndarray, switch: str = "ramp") -> np.ndarray:

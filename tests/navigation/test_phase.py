@@ -19,7 +19,7 @@ from lerobot_emma.phase import (
     plot_phases,
     zone_log_density,
 )
-from lerobot_emma.phase_control import arm_hold_mask, modulate_navigation
+from lerobot_emma.phase_control import arm_hold_mask, arms_moving, modulate_navigation
 
 FPS = 30.0
 
@@ -396,6 +396,18 @@ def test_mean_over_frames():
 
 
 # ------------------------------------------------------------------------------------------ modulation
+def test_arms_moving_compares_the_executed_targets_speed_with_the_limit():
+    # Sample 0: one joint 0.1 rad off the reference after 10 steps at 30 fps = 0.3 rad/s; sample 1 at rest.
+    reference = np.zeros((2, 14))
+    joints = np.zeros((2, 50, 14))
+    joints[0, :, 3] = np.linspace(0.0, 0.5, 50)
+    joints[0, 9, 3] = 0.1  # only the last executed step counts (0.5 at the chunk's end is beyond it)
+    assert arms_moving(joints, reference, 10, 30.0, 0.29).tolist() == [True, False]
+    assert arms_moving(joints, reference, 10, 30.0, 0.31).tolist() == [False, False]
+    with pytest.raises(ValueError, match="1 <= steps <= K"):
+        arms_moving(joints, reference, 51, 30.0, 0.3)
+
+
 def test_modulate_manipulation_ramps_to_first_navigation_waypoint():
     nav = np.array([[0.3, 0.1, 0.2], [0.1, -0.2, 0.0], [0.4, 0.8, 0.6], [0.9, 1.0, 0.9], [1.5, 1.1, 1.0]])
     out = modulate_navigation(nav, np.array([0, 0, 1, 1, 0]))

@@ -431,6 +431,37 @@ def test_navigation_latch_keeps_walking_until_the_navigation_chunk_rests(tiny_da
         tiny_config(navigation_latch=True, use_phase_modulation=False)
 
 
+def test_arm_settle_speed_holds_the_base_until_the_arms_stop(tiny_dataset):
+    """The phase head says navigation while the joints head still moves the arms: with ``arm_settle_speed`` the
+    chunk stays manipulation (arms follow the joints head, base still); once the predicted targets rest at the
+    current ones the base follows the navigation head (arms held)."""
+    root, _ = tiny_dataset
+    policy, pre, _, dataset = make_all(root, tiny_config(phase_switch="wait", arm_settle_speed=0.3))
+    batch = pre({k: v for k, v in collate(dataset, [N_FRAMES + 5]).items() if k.startswith("observation.")})
+    mean, std = batch[DECODE_MEAN][0], batch[DECODE_STD][0]
+    state = batch[RAW_STATE][0, :14].float()
+    joints_head, nav_head = policy.model.joints_head[-1], policy.model.nav_head[-1]
+    with torch.no_grad():
+        for layer in (joints_head, nav_head):
+            layer.weight.zero_()
+        nav_head.bias.copy_((torch.tensor([0.3, 0.0, 0.2]) - mean[S["base_pose"]]) / std[S["base_pose"]])
+        policy.model.phase_head[-1].bias.fill_(30.0)  # navigation at every step
+    turned = state.clone()
+    turned[[0, 7]] += 0.5  # both waists: 0.5 rad away is 1.5 rad/s over 10 steps at 30 fps
+    chunks = {}
+    for name, target in (("moving", turned), ("settled", state)):
+        with torch.no_grad():  # every predicted step at ``target``
+            joints_head.bias.copy_((target - mean[S["joints"]]) / std[S["joints"]])
+        policy.reset()
+        chunks[name] = policy.predict_action_chunk(batch)[0]
+    moving, settled = chunks["moving"], chunks["settled"]
+    assert float(moving[:, 14:].abs().max()) == 0.0 and float(settled[:, 14].abs().max()) > 0.05
+    torch.testing.assert_close(moving[:, :14], turned.expand(moving.shape[0], 14), atol=1e-4, rtol=0)
+    torch.testing.assert_close(settled[:, :14], state.expand(settled.shape[0], 14), atol=1e-4, rtol=0)  # arms hold
+    with pytest.raises(ValueError, match="arm_settle_speed must be positive"):
+        tiny_config(arm_settle_speed=0.0)
+
+
 def test_navigation_start_holds_the_last_commanded_grip(tiny_dataset):
     """A chunk that starts in navigation holds the arms at the last command's targets: a gripper commanded closed
     stays commanded closed (holding the measured opening of a gripper closed on a stem would let the glass go)."""

@@ -145,6 +145,11 @@ class EmmaConfig(PreTrainedConfig):
             as navigation (arms hold, the base follows the navigation head) until the navigation head's chunk
             comes to rest (``phase_control.chunk_at_rest``); the phase head then decides again. For a phase head
             that sees a navigation start but not a walk in progress (its robot labels end where walking begins).
+        arm_settle_speed: the arms finish their motion before the base moves: a chunk whose arm targets move faster
+            than this (rad/s, grippers in opening fraction/s; ``phase_control.arms_moving`` over the executed steps)
+            counts as manipulation throughout (arms follow the joints head, the base holds); None: the phase head
+            alone decides. For a phase head that predicts navigation while the arm is still lifting: its arms would
+            hold mid-motion, out over the table, while the base turns (run 13: 17 of 18 picks so).
         max_linear_velocity / max_angular_velocity: base command limits (m/s, rad/s), paper Eq. 1.
         max_linear_acceleration / max_angular_acceleration: rate limits (m/s^2, rad/s^2) on the emitted base
             command from one step to the next (from rest at ``reset``); None: no limit.
@@ -199,6 +204,7 @@ class EmmaConfig(PreTrainedConfig):
     use_phase_modulation: bool = True
     phase_switch: str = "ramp"
     navigation_latch: bool = False
+    arm_settle_speed: float | None = None
     max_linear_velocity: float = MAX_LINEAR_VELOCITY
     max_angular_velocity: float = MAX_ANGULAR_VELOCITY
     max_linear_acceleration: float | None = None
@@ -254,6 +260,11 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(f"phase_switch must be one of {PHASE_SWITCHES}, got {self.phase_switch!r}")
         if self.navigation_latch and not self.use_phase_modulation:
             raise ValueError("navigation_latch latches a predicted phase: it needs --policy.use_phase_modulation=true")
+        if self.arm_settle_speed is not None and (self.arm_settle_speed <= 0 or not self.use_phase_modulation):
+            raise ValueError(
+                f"arm_settle_speed must be positive or None and needs --policy.use_phase_modulation=true, got "
+                f"{self.arm_settle_speed}"
+            )
         if self.dim_model % self.n_heads:
             raise ValueError(f"dim_model ({self.dim_model}) must be divisible by n_heads ({self.n_heads})")
         for name in ("n_image_tokens", "n_proprio_tokens", "n_waypoint_tokens", "n_layers", "fps", "waypoint_history"):

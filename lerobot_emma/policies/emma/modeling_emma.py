@@ -49,7 +49,7 @@ from lerobot_emma import schema
 from lerobot_emma.geometry import se2_relative
 from lerobot_emma.images import random_shift, resize_to_height
 from lerobot_emma.lerobot_compat import use_column_queries
-from lerobot_emma.phase_control import arm_hold_mask, chunk_at_rest, modulate_navigation
+from lerobot_emma.phase_control import arm_hold_mask, arms_moving, chunk_at_rest, modulate_navigation
 
 from .configuration_emma import EmmaConfig, EmmaSeparateConfig
 from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, clamp_robot_command
@@ -443,11 +443,16 @@ class EmmaPolicy(PreTrainedPolicy):
         nav = nav.double().cpu().numpy()
         if self.config.navigation_latch:
             p_nav = self._latch_navigation(p_nav, nav)
+        q = joints.double().cpu().numpy()
+        reference = self._hold_reference(batch[RAW_STATE]).double().cpu().numpy()
+        if self.config.arm_settle_speed is not None:
+            steps = self.config.n_action_steps
+            p_nav[arms_moving(q, reference, steps, self.config.fps, self.config.arm_settle_speed)] = 0.0
         commands = decode_commands(
-            joints.double().cpu().numpy(),
+            q,
             nav,
             p_nav,
-            self._hold_reference(batch[RAW_STATE]).double().cpu().numpy(),
+            reference,
             fps=self.config.fps,
             use_phase_modulation=self.config.use_phase_modulation,
             phase_switch=self.config.phase_switch,
