@@ -818,6 +818,8 @@ class DemoConfig:
     trials: int | None = None
     # Override the training steps (more than a finished run's: it resumes from its last checkpoint).
     steps: int | None = None
+    # Override the training batch size.
+    batch_size: int | None = None
     # Override every demonstration count (human, static and mobile robot episodes).
     episodes: int | None = None
     # Override the static robot episodes (after --episodes).
@@ -859,8 +861,21 @@ class DemoConfig:
                 f"{self.scale} (with emma, but for learn), got {self.variants}"
             )
         s = self.resolved_scale()
-        if min(s.eval_episodes, s.steps, s.human_episodes, s.robot_episodes, s.eval_episode_length, s.workers) < 1:
-            raise ValueError("--trials, --steps, --episodes, --eval_episode_length and --workers must be >= 1")
+        if (
+            min(
+                s.eval_episodes,
+                s.steps,
+                s.batch_size,
+                s.human_episodes,
+                s.robot_episodes,
+                s.eval_episode_length,
+                s.workers,
+            )
+            < 1
+        ):
+            raise ValueError(
+                "--trials, --steps, --batch_size, --episodes, --eval_episode_length and --workers must be >= 1"
+            )
         if self.scale == LEARN:
             if min(s.checkpoints, s.validation_episodes, s.mobile_episodes, s.held_out_episodes) < 1 or (
                 s.steps % s.checkpoints
@@ -884,6 +899,7 @@ class DemoConfig:
         overrides = {  # Scale field -> the option that overrides it (after --episodes and --episode_seconds)
             "eval_episodes": self.trials,
             "steps": self.steps,
+            "batch_size": self.batch_size,
             "robot_episodes": self.static_episodes,
             "mobile_episode_s": self.mobile_episode_seconds,
             "eval_episode_length": self.eval_episode_length,

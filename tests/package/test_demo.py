@@ -24,7 +24,8 @@ from lerobot_emma.policies.emma.modeling_emma import EmmaPolicy
 from lerobot_emma.scripts import demo
 
 FIGURES = ("retarget.png", "phases.png", "human_preview.png", "loss.png", "success.png", "eval_frames.png")
-TINY = ["--episodes=1", "--trials=1", "--steps=2", "--eval_episode_length=30", "--episode_seconds=6"]
+# Two training steps on two samples: a paper-size step on 32 samples took 15 s or more on one core.
+TINY = ["--episodes=1", "--trials=1", "--steps=2", "--batch_size=2", "--eval_episode_length=30", "--episode_seconds=6"]
 # The learn scale at its smallest: static seeds 1000..1003 are pick segments (the expert needs 5.6 s or more), 1004 a
 # handover segment (done within 1 s), mobile seed 3000 takes 22 s: with 3-s static episodes the success filter keeps
 # one of each.
@@ -36,6 +37,7 @@ LEARN_TINY = [
     "--episode_seconds=3",
     "--mobile_episode_seconds=24",
     "--steps=2",
+    "--batch_size=2",
     "--checkpoints=2",
     "--validation_trials=1",
     "--trials=1",
@@ -142,6 +144,10 @@ def test_learn_protocol_code_path_at_tiny_size(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     results = tmp_path / "results"
+    # Two of EMMA's candidate settings (its own config and the last): the code path is the same for any number, and
+    # each candidate costs a lerobot-eval process per checkpoint.
+    candidates = {**INFERENCE_CANDIDATES, "emma": (INFERENCE_CANDIDATES["emma"][0], INFERENCE_CANDIDATES["emma"][-1])}
+    monkeypatch.setattr(demo, "INFERENCE_CANDIDATES", candidates)
     note = run_demo(monkeypatch, f"--out={tmp_path / 'demo'}", *LEARN_TINY, f"--results_dir={results}")
     recorders = [line for line in capsys.readouterr().out.splitlines() if "lerobot_emma.scripts.record_sim" in line]
     noisy = {seed: "--robot.joint_noise_rad=0.015" in line for line in recorders for seed in ("1000", "2000", "3000")
@@ -185,7 +191,7 @@ def test_learn_protocol_code_path_at_tiny_size(
     note_text = note.read_text()
     for variant in ("emma", "control"):
         v = summary["variants"][variant]
-        settings = INFERENCE_CANDIDATES[variant]  # every checkpoint validated under every candidate setting
+        settings = candidates[variant]  # every checkpoint validated under every candidate setting
         assert [(r["step"], tuple(r["eval_flags"])) for r in v["validation"]] == [
             (s, f) for s in (1, 2) for f in settings
         ]
@@ -242,16 +248,16 @@ def test_learn_protocol_code_path_at_tiny_size(
     other_step = 3 - emma["chosen_step"]
     tests = work / "eval_emma_test"
     chosen_folder = f"{emma['chosen_step']:06d}{demo.setting_suffix(tuple(emma['chosen_eval_flags']))}"
-    other = tests / f"{other_step:06d}{demo.setting_suffix(INFERENCE_CANDIDATES['emma'][-1])}"
+    other = tests / f"{other_step:06d}{demo.setting_suffix(candidates['emma'][-1])}"
     shutil.copytree(tests / chosen_folder, other)
     shutil.copy(tests / f"{chosen_folder}.log", other.with_suffix(".log"))
     run_demo(monkeypatch, f"--out={tmp_path / 'demo'}", *LEARN_TINY, f"--results_dir={results}")
     again = json.loads((results / "handover_wine_learn.json").read_text())["variants"]["emma"]
     assert (again["chosen_step"], again["chosen_eval_flags"]) == (emma["chosen_step"], emma["chosen_eval_flags"])
     [earlier] = again["earlier_tests"]
-    assert (earlier["step"], earlier["eval_flags"]) == (other_step, list(INFERENCE_CANDIDATES["emma"][-1]))
+    assert (earlier["step"], earlier["eval_flags"]) == (other_step, list(candidates["emma"][-1]))
     assert earlier["stages"] == emma["test"]["stages"]
-    flags = " ".join(INFERENCE_CANDIDATES["emma"][-1])
+    flags = " ".join(candidates["emma"][-1])
     assert f"| emma | {emma['training_data']} | step {other_step} with `{flags}` (earlier) |" in note.read_text()
 
 
@@ -260,6 +266,7 @@ def test_learn_protocol_code_path_at_tiny_size(
     [
         (["--scale=huge"], "--scale must be one of tiny, default, full"),
         (["--steps=0"], ">= 1"),
+        (["--batch_size=0"], ">= 1"),
         (["--scale=learn", "--validation_trials=11"], "at most 10 validation seeds"),
         (["--scale=learn", "--episodes=1001"], r"human seeds \[0, 1001\) overlap static seeds"),
         (["--scale=learn", "--steps=10", "--checkpoints=3"], "a multiple of --checkpoints"),
