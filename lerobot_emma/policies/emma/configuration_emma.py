@@ -149,7 +149,7 @@ class EmmaConfig(PreTrainedConfig):
             than this (rad/s, grippers in opening fraction/s; ``phase_control.arms_moving`` over the executed steps)
             counts as manipulation throughout (arms follow the joints head, the base holds); None: the phase head
             alone decides. For a phase head that predicts navigation while the arm is still lifting: its arms would
-            hold mid-motion, out over the table, while the base turns (run 13: 17 of 18 picks so).
+            hold mid-motion, out over the table, while the base turns (run 13, validation seed 5000).
         max_linear_velocity / max_angular_velocity: base command limits (m/s, rad/s), paper Eq. 1.
         max_linear_acceleration / max_angular_acceleration: rate limits (m/s^2, rad/s^2) on the emitted base
             command from one step to the next (from rest at ``reset``); None: no limit.
