@@ -405,16 +405,18 @@ class Pipeline:
         return {int(p.name): p / PRETRAINED_MODEL_DIR for p in sorted(folder.iterdir()) if p.name.isdigit()}
 
     def open_loop(self, name: str, checkpoint: Path, dataset: Path) -> dict:
-        """Open-loop chunk errors of ``checkpoint`` on ``dataset`` (:mod:`~lerobot_emma.policies.emma.open_loop`)."""
+        """Open-loop chunk errors of ``checkpoint`` on ``dataset`` (:mod:`~lerobot_emma.policies.emma.open_loop`);
+        reused when an earlier run measured the same checkpoint step on the same dataset."""
         done = self.work / f"open_loop_{name}.json"
         step = self._next_step()
         self._visited.append(f"evaluate {name} open-loop")
-        if done.exists():
+        key = {"checkpoint_step": int(checkpoint.parent.name), "dataset": dataset.name}
+        if done.exists() and {k: load_json(done).get(k) for k in key} == key:
             print(f"[{step}] open-loop chunk errors of {name}: reusing {done}", flush=True)
             return load_json(done)
         print(f"[{step}] open-loop chunk errors of {name} ({checkpoint.parent.name}) on {dataset.name}", flush=True)
         start = time.perf_counter()
-        errors = {"checkpoint_step": int(checkpoint.parent.name), "dataset": dataset.name}
+        errors = dict(key)
         errors |= open_loop_errors(checkpoint, dataset, f"local/emma_{dataset.name}")
         done.write_text(json.dumps(errors, indent=2))
         self._record_time(f"evaluate {name} open-loop", start)

@@ -110,6 +110,21 @@ def test_training_resumes_up_to_the_scales_steps(tmp_path: Path, monkeypatch: py
     ]
 
 
+def test_open_loop_errors_are_reused_only_for_the_same_checkpoint(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A longer run chooses another checkpoint: the open-loop errors an earlier run left are measured again."""
+    pipe = demo.Pipeline(tmp_path, "tiny", demo.SCALES["tiny"], "cpu")
+    measured = []
+    monkeypatch.setattr(demo, "open_loop_errors", lambda ckpt, root, repo_id: measured.append(ckpt) or {"human": {}})
+    checkpoints = pipe.work / "train_emma" / "checkpoints"
+    first, later = checkpoints / "000002" / "pretrained_model", checkpoints / "000004" / "pretrained_model"
+    assert pipe.open_loop("emma", first, tmp_path / "held_out")["checkpoint_step"] == 2
+    assert pipe.open_loop("emma", first, tmp_path / "held_out")["checkpoint_step"] == 2  # reused
+    assert pipe.open_loop("emma", later, tmp_path / "held_out")["checkpoint_step"] == 4
+    assert measured == [first, later]
+
+
 @pytest.mark.slow(seconds=140)
 def test_tiny_pipeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "demo"
