@@ -162,10 +162,15 @@ class Pipeline:
         self.timings: dict[str, float] = load_json(self._timings_file) if self._timings_file.exists() else {}
         self._visited: list[str] = []  # stage titles this run ran or reused, in order
 
-    def run(self, title: str, cmd: list[str], done: Path, log: Path | None = None) -> None:
-        """Echo and run one command (output streamed, and written to ``log`` as it comes) unless ``done`` exists."""
+    def run(
+        self, title: str, cmd: list[str], done: Path, log: Path | None = None, continues: str | None = None
+    ) -> None:
+        """Echo and run one command (output streamed, and written to ``log`` as it comes) unless ``done`` exists.
+
+        ``continues``: the stage this command resumes; its wall time adds to that stage's (a resumed training run).
+        """
         step = self._next_step()
-        self._visited.append(title)
+        self._visited.append(continues or title)
         printable = shlex.join(cmd).replace(str(BIN) + "/", "")
         if done.exists():
             print(f"[{step}] {title}: reusing {done}", flush=True)
@@ -189,8 +194,8 @@ class Pipeline:
             raise SystemExit(f"demo: stage '{title}' failed (exit {proc.returncode}); rerun it with:\n  {printable}")
         if not done.exists():
             raise SystemExit(f"demo: stage '{title}' finished but did not write {done}")
-        self._record_time(title, start)
-        print(f"[{step}] {title}: done in {self.timings[title]:.0f} s", flush=True)
+        elapsed = self._record_time(continues or title, start, add=continues is not None)
+        print(f"[{step}] {title}: done in {elapsed:.0f} s", flush=True)
 
     def _next_step(self) -> int:
         with self._lock:
@@ -201,11 +206,14 @@ class Pipeline:
         """Seconds of each stage this run ran or reused (``timings.json`` also keeps stages of earlier protocols)."""
         return {title: self.timings[title] for title in self._visited if title in self.timings}
 
-    def _record_time(self, title: str, start: float) -> None:
-        """Store the stage's wall time since ``start`` (``time.perf_counter``) in ``timings.json``."""
+    def _record_time(self, title: str, start: float, add: bool = False) -> float:
+        """Store the stage's wall time since ``start`` (``time.perf_counter``) in ``timings.json`` (``add``: onto the
+        time it has); returns the time since ``start``."""
+        elapsed = time.perf_counter() - start
         with self._lock:
-            self.timings[title] = time.perf_counter() - start
+            self.timings[title] = elapsed + (self.timings.get(title, 0.0) if add else 0.0)
             self._timings_file.write_text(json.dumps(self.timings, indent=2))
+        return elapsed
 
     # -- stage 1: demonstrations -------------------------------------------------------------------------
     def record_human(self, seed: int = 0, episodes: int | None = None, name: str = "human") -> Path:
@@ -369,12 +377,13 @@ class Pipeline:
             cmd = [str(BIN / "lerobot-train"), f"--config_path={last}", "--resume=true"]
             cmd += [f"--steps={self.scale.steps}", f"--save_freq={self.scale.steps // self.scale.checkpoints}"]
             log = self.work / f"train_{name}.resume{len(logs)}.log"
-            self.run(f"{title} (resumed from {last.parents[1].resolve().name})", cmd, final, log=log)
+            self.run(f"{title} (resumed from {last.parents[1].resolve().name})", cmd, final, log=log, continues=title)
             return final
         if not final.exists():  # a fresh run: nothing usable from an earlier attempt
             shutil.rmtree(out, ignore_errors=True)
             for path in logs:
                 path.unlink()
+            self.timings.pop(title, None)  # a resumed run adds its time to this run's
         cmd = [
             str(BIN / "lerobot-train"),
             "--policy.type=emma",

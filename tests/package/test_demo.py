@@ -82,8 +82,10 @@ def test_stage_timings_are_this_runs_stages(tmp_path: Path) -> None:
     pipe.run("reused stage", [sys.executable, "-c", "raise SystemExit(1)"], work / "reused")  # not run: done exists
     fresh = work / "fresh"
     pipe.run("fresh stage", [sys.executable, "-c", f"open({str(fresh)!r}, 'w')"], fresh)
+    pipe.run("resumed stage", [sys.executable, "-c", f"open({str(fresh)!r} + '2', 'w')"], Path(f"{fresh}2"),
+             continues="reused stage")  # fmt: skip
     timings = pipe.stage_timings()
-    assert list(timings) == ["reused stage", "fresh stage"] and timings["reused stage"] == 5.0
+    assert list(timings) == ["reused stage", "fresh stage"] and timings["reused stage"] > 5.0  # 5 s + the resumed run
     assert json.loads((work / "timings.json").read_text())["earlier stage"] == 60.0  # kept, only not reported
 
 
@@ -97,10 +99,13 @@ def test_training_resumes_up_to_the_scales_steps(tmp_path: Path, monkeypatch: py
     (last / "pretrained_model" / "train_config.json").write_text("{}")
     (last.parent / "last").symlink_to(last.name)
     ran = []
-    monkeypatch.setattr(pipe, "run", lambda title, cmd, done, log=None: ran.append((title, cmd, done)))
+    monkeypatch.setattr(
+        pipe, "run", lambda title, cmd, done, log=None, continues=None: ran.append((title, cmd, continues))
+    )
     final = pipe.train("emma", tmp_path / "cotrain")
-    [(title, cmd, done)] = ran
-    assert title == "train emma with lerobot-train (resumed from 000020)" and done == final
+    [(title, cmd, continues)] = ran
+    assert title == "train emma with lerobot-train (resumed from 000020)"
+    assert continues == "train emma with lerobot-train"  # its wall time adds to the first run's
     assert final == pipe.work / "train_emma" / "checkpoints" / "000040" / "pretrained_model"
     assert cmd[1:] == [
         f"--config_path={last.parent / 'last' / 'pretrained_model' / 'train_config.json'}",
