@@ -217,10 +217,16 @@ def test_stalled_control_loop_stops_the_base_by_watchdog(robot: EmmaRobot, hw: H
     robot.send_action(action)  # then the policy hangs: no further send_action
     assert hw.base is not None and wait_for(lambda: hw.base.commands_since(t0) and hw.base.v == 0.4, 0.3)
     timeout = robot.config.base.watchdog_timeout
-    assert wait_for(lambda: any(c[1:] == (0.0, 0.0) for c in hw.base.commands_since(t0)), timeout + 0.5)
-    commands = hw.base.commands_since(t0)
-    driving = next(i for i, c in enumerate(commands) if c[1] == 0.4)  # the driver may repeat the hold just before
-    first_zero = next(c[0] for c in commands[driving:] if c[1:] == (0.0, 0.0))
+
+    def stops_after_driving() -> list[tuple[float, float, float]]:
+        """The commands from the first drive command on, once a stop follows it (the driver may repeat the hold
+        just before driving: that zero is not the watchdog's)."""
+        commands = hw.base.commands_since(t0)
+        driving = next((i for i, c in enumerate(commands) if c[1] == 0.4), len(commands))
+        return commands[driving:] if any(c[1:] == (0.0, 0.0) for c in commands[driving:]) else []
+
+    assert wait_for(stops_after_driving, timeout + 0.5)
+    first_zero = next(c[0] for c in stops_after_driving() if c[1:] == (0.0, 0.0))
     assert timeout <= first_zero - t0 <= timeout + 0.3  # the driver thread wakes every few ms; slack for a busy CI
 
 
@@ -337,7 +343,7 @@ def test_disconnect_stops_base_parks_arms_then_disables_torque(robot: EmmaRobot,
 
 
 def test_arm_that_cannot_park_keeps_torque(hw: Hardware, tmp_path: Path) -> None:
-    r = EmmaRobot(make_config(hw, tmp_path, rest_timeout=0.3))
+    r = EmmaRobot(make_config(hw, tmp_path, rest_timeout=1.5))  # the free arm parks within it on a busy machine
     r.connect()
     hw.left.blocked.add("elbow")  # an obstacle under the forearm
     with pytest.raises(ArmBusError, match="left arm did not reach its rest pose"):
