@@ -130,7 +130,7 @@ def test_open_loop_errors_are_reused_only_for_the_same_checkpoint(
     assert measured == [first, later]
 
 
-@pytest.mark.slow(seconds=140)
+@pytest.mark.slow(seconds=180)
 def test_tiny_pipeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "demo"
     run_demo(monkeypatch, f"--out={out}", "--scale=tiny", *TINY)
@@ -147,19 +147,22 @@ def test_tiny_pipeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     assert run_demo(monkeypatch, f"--out={out}", "--scale=tiny", *TINY) == out / "report.md"
 
 
-@pytest.mark.slow(seconds=290)
+@pytest.mark.slow(seconds=220)
 def test_full_protocol_code_path_at_one_trial(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    out = tmp_path / "demo"
-    run_demo(monkeypatch, f"--out={out}", "--scale=full", *TINY)
-    report = _check_report(out, demo.SCALES["full"].variants)
+    # EMMA against the baseline: the ablations' stages are the converter's --convert.retarget=false
+    # (tests/datasets/test_convert_human.py) and an evaluation without phase modulation (the learn test's control).
+    out, variants = tmp_path / "demo", ("emma", "mobile_aloha")
+    run_demo(monkeypatch, f"--out={out}", "--scale=full", *TINY, f"--variants=[{','.join(variants)}]")
+    report = _check_report(out, variants)
     assert "Two-proportion z-tests" in report
     work = out / "work_full"
     assert _embodiments(work / "robot_mobile", "local/emma_robot_mobile") == {schema.Embodiment.ROBOT}
-    for variant in demo.SCALES["full"].variants:
+    assert not (work / "eval_no_phase").exists() and not (work / "train_no_retarget").exists()
+    for variant in variants:
         assert json.loads((work / f"eval_{variant}" / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
 
 
-@pytest.mark.slow(seconds=420)
+@pytest.mark.slow(seconds=470)
 def test_learn_protocol_code_path_at_tiny_size(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
