@@ -420,9 +420,10 @@ class Pipeline:
         step = self._next_step()
         self._visited.append(f"evaluate {name} open-loop")
         key = {"checkpoint_step": int(checkpoint.parent.name), "dataset": dataset.name}
-        if done.exists() and {k: load_json(done).get(k) for k in key} == key:
+        earlier = load_json(done) if done.exists() else {}
+        if {k: earlier.get(k) for k in key} == key:
             print(f"[{step}] open-loop chunk errors of {name}: reusing {done}", flush=True)
-            return load_json(done)
+            return earlier
         print(f"[{step}] open-loop chunk errors of {name} ({checkpoint.parent.name}) on {dataset.name}", flush=True)
         start = time.perf_counter()
         errors = dict(key)
