@@ -36,12 +36,9 @@ class RigGeometry:
 
     left_mount: ArmMount = field(default_factory=lambda: ArmMount((0.2, 0.3, 1.15)))
     right_mount: ArmMount = field(default_factory=lambda: ArmMount((0.2, -0.3, 1.15)))
-    # Mounted to emulate an adult's hand-eye configuration (paper Sec. III): at eye height, ahead of the shoulders
-    # (the arm mounts) by the simulated person's neck-to-eye offset, 0.09 m. Behind them (x = 0.1, runs 1-14) it
-    # stood 0.65 m from the glass at the pick, the person's eyes 0.36 m: the robot saw the table as the person does
-    # part way through stepping back from it. The person's median head pitch while manipulating is 35.5 deg (20 deg
-    # while walking); 45 deg framed the scene unlike the human data.
-    ego_pos: tuple[float, float, float] = (0.29, 0.0, 1.6)
+    ego_pos: tuple[float, float, float] = (0.1, 0.0, 1.6)  # adult eye height
+    # Mounted to emulate an adult's hand-eye configuration (paper Sec. III): the simulated person's median head
+    # pitch while manipulating is 35.5 deg (20 deg while walking); 45 deg framed the scene unlike the human data.
     ego_tilt_deg: float = 35.0
     ego_fovy_deg: float = 90.0
 
