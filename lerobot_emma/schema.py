@@ -53,7 +53,7 @@ from lerobot_emma.geometry import invert_pose, pose_matrix, se2_relative, transf
 
 FPS = 30
 ROBOT_TYPE = "emma"
-WAYPOINT_HISTORY = 10  # K_h: at the default 0.5 m spacing, the last ~5 m travelled
+WAYPOINT_HISTORY = 10  # K_h: at the default 0.2 m spacing (waypoints.D_THRESH), the last ~2 m travelled
 IMAGE_SHAPE = (224, 224, 3)  # (height, width, channels) of every camera feature
 
 

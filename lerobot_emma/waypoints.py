@@ -20,7 +20,10 @@ import numpy as np
 from lerobot_emma.geometry import se2_relative
 from lerobot_emma.schema import WAYPOINT_HISTORY
 
-D_THRESH = 0.5  # metres between waypoints, the paper's example
+# Metres between waypoints (the paper's example is 0.5). The simulated person's first navigation move is a 0.45 m
+# back step from the table: at 0.5 m it left no waypoint, so a robot whose base had crept 5 cm forward from where it
+# picked had the history of a person walking on past a waypoint, and the navigation head drove on (run 15).
+D_THRESH = 0.2
 
 
 class WaypointHistory:

@@ -9,6 +9,7 @@ from lerobot_emma.schema import WAYPOINT_HISTORY
 from lerobot_emma.waypoints import D_THRESH, WaypointHistory, waypoint_history
 
 FPS = 30
+PAPER_SPACING = 0.5  # the hand-worked walks below use the paper's example spacing, not the project default
 
 
 def straight_walk(speed: float, distance: float, heading: float = 0.0, axis: int = 0) -> np.ndarray:
@@ -24,13 +25,13 @@ def straight_walk(speed: float, distance: float, heading: float = 0.0, axis: int
 
 
 def test_defaults() -> None:
-    assert D_THRESH == 0.5
+    assert D_THRESH == 0.2
     assert WaypointHistory().history == WAYPOINT_HISTORY == 10
 
 
 def test_straight_walk_waypoints_every_half_metre() -> None:
     poses = straight_walk(0.5, 3.0)
-    out = waypoint_history(poses)
+    out = waypoint_history(poses, d_thresh=PAPER_SPACING)
     assert out.shape == (len(poses), 10, 3)
     # 2.5 m walked: waypoints at 0, 0.5, ..., 2.5 m, the newest being the current pose; the 4 older slots pad
     k = 150
@@ -51,7 +52,9 @@ def test_straight_walk_waypoints_every_half_metre() -> None:
 
 
 def test_just_below_threshold_records_no_waypoint() -> None:
-    out = waypoint_history(np.array([[0.0, 0.0, 0.0], [0.49, 0.0, 0.0], [0.5, 0.0, 0.0]]), history=3)
+    out = waypoint_history(
+        np.array([[0.0, 0.0, 0.0], [0.49, 0.0, 0.0], [0.5, 0.0, 0.0]]), history=3, d_thresh=PAPER_SPACING
+    )
     np.testing.assert_allclose(out[1, :, 0], [-0.49, -0.49, -0.49])
     np.testing.assert_allclose(out[2, :, 0], [0.0, -0.5, -0.5])  # >= d_thresh records
 
@@ -61,7 +64,7 @@ def test_waypoints_are_speed_invariant() -> None:
     fast = straight_walk(1.5, 3.0)
     assert len(slow) == 181 and len(fast) == 61
     np.testing.assert_array_equal(slow[::3], fast)  # the same path, three times as many frames when slow
-    out_slow, out_fast = waypoint_history(slow), waypoint_history(fast)
+    out_slow, out_fast = waypoint_history(slow, d_thresh=PAPER_SPACING), waypoint_history(fast, d_thresh=PAPER_SPACING)
     np.testing.assert_array_equal(out_slow[::3], out_fast)
     # the same set of recorded waypoint positions (world x = current x + ego x, heading 0)
     for out, poses in ((out_slow, slow), (out_fast, fast)):
@@ -72,7 +75,7 @@ def test_waypoints_are_speed_invariant() -> None:
 def test_walk_along_y_is_expressed_in_ego_frame() -> None:
     # walking along world +y facing +y: earlier waypoints are behind, i.e. at negative ego x
     poses = straight_walk(1.5, 1.0, heading=np.pi / 2, axis=1)
-    out = waypoint_history(poses, history=4)
+    out = waypoint_history(poses, history=4, d_thresh=PAPER_SPACING)
     np.testing.assert_allclose(
         out[-1], [[0.0, 0.0, 0.0], [-0.5, 0.0, 0.0], [-1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]], atol=1e-12
     )
@@ -80,27 +83,27 @@ def test_walk_along_y_is_expressed_in_ego_frame() -> None:
 
 def test_walking_backwards_records_waypoints_ahead() -> None:
     poses = straight_walk(-0.5, 1.0)  # facing +x, stepping backwards along -x
-    out = waypoint_history(poses, history=3)
+    out = waypoint_history(poses, history=3, d_thresh=PAPER_SPACING)
     np.testing.assert_allclose(out[-1], [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0]], atol=1e-12)
 
 
 def test_padding_repeats_the_start_pose() -> None:
     start = np.array([2.0, -1.0, 0.7])
-    out = waypoint_history(start[None], history=5)
+    out = waypoint_history(start[None], history=5, d_thresh=PAPER_SPACING)
     np.testing.assert_allclose(out, np.zeros((1, 5, 3)), atol=1e-12)
     # 0.1 m ahead (along the heading), nothing recorded yet: every slot is the start pose, 0.1 m behind
     ahead = start + [0.1 * np.cos(0.7), 0.1 * np.sin(0.7), 0.0]
-    out = waypoint_history(np.stack([start, ahead]), history=5)
+    out = waypoint_history(np.stack([start, ahead]), history=5, d_thresh=PAPER_SPACING)
     np.testing.assert_allclose(out[1], np.tile([-0.1, 0.0, 0.0], (5, 1)), atol=1e-12)
     # the same as a base that stood still at the start before the episode
-    still = waypoint_history(np.stack([start] * 6 + [ahead]), history=5)
+    still = waypoint_history(np.stack([start] * 6 + [ahead]), history=5, d_thresh=PAPER_SPACING)
     np.testing.assert_allclose(still[-1], out[1], atol=1e-12)
 
 
 def test_jitter_below_threshold_adds_nothing() -> None:
     x = 0.2 * np.sin(np.linspace(0.0, 20.0, 200))
     poses = np.column_stack([x, 0.1 * np.cos(np.linspace(0.0, 13.0, 200)) - 0.1, np.zeros(200)])
-    out = waypoint_history(poses, history=4)
+    out = waypoint_history(poses, history=4, d_thresh=PAPER_SPACING)
     # the only waypoint is the start (0, 0): every slot equals it, seen from the current pose
     np.testing.assert_allclose(out, np.repeat(-poses[:, None, :], 4, axis=1), atol=1e-12)
 
@@ -108,7 +111,7 @@ def test_jitter_below_threshold_adds_nothing() -> None:
 def test_turning_in_place_adds_no_waypoint_but_rotates_history() -> None:
     thetas = np.linspace(0.0, 4 * np.pi, 121)
     poses = np.column_stack([np.full(121, 1.0), np.full(121, 2.0), thetas])
-    out = waypoint_history(poses, history=3)
+    out = waypoint_history(poses, history=3, d_thresh=PAPER_SPACING)
     np.testing.assert_allclose(out[..., :2], 0.0, atol=1e-12)
     rel = out[..., 2]
     expected = np.mod(-thetas + np.pi, 2 * np.pi) - np.pi
@@ -120,7 +123,7 @@ def test_turning_in_place_adds_no_waypoint_but_rotates_history() -> None:
     # on the ego frame's +y (left) side, and the waypoints' headings are -90 deg relative to the new one
     walk = straight_walk(0.5, 1.0)
     turn = np.column_stack([np.full(31, 1.0), np.zeros(31), np.linspace(0.0, np.pi / 2, 31)])
-    out = waypoint_history(np.concatenate([walk, turn[1:]]), history=4)
+    out = waypoint_history(np.concatenate([walk, turn[1:]]), history=4, d_thresh=PAPER_SPACING)
     expected = [[0.0, 0.0, -np.pi / 2], [0.0, 0.5, -np.pi / 2], [0.0, 1.0, -np.pi / 2], [0.0, 1.0, -np.pi / 2]]
     np.testing.assert_allclose(out[-1], expected, atol=1e-12)
     before_turn = out[len(walk) - 1]
@@ -129,7 +132,7 @@ def test_turning_in_place_adds_no_waypoint_but_rotates_history() -> None:
 
 
 def test_oldest_waypoints_drop_out_of_a_full_history() -> None:
-    out = waypoint_history(straight_walk(1.5, 2.5), history=3)
+    out = waypoint_history(straight_walk(1.5, 2.5), history=3, d_thresh=PAPER_SPACING)
     np.testing.assert_allclose(out[-1, :, 0], [0.0, -0.5, -1.0], atol=1e-12)
 
 
