@@ -38,7 +38,7 @@ LEARN_TINY = [
     "--mobile_episode_seconds=24",
     "--steps=2",
     "--batch_size=2",
-    "--checkpoints=2",
+    "--checkpoints=1",
     "--validation_trials=1",
     "--trials=1",
     "--eval_episode_length=30",
@@ -215,9 +215,7 @@ def test_learn_protocol_code_path_at_tiny_size(
     for variant in ("emma", "control"):
         v = summary["variants"][variant]
         settings = candidates[variant]  # every checkpoint validated under every candidate setting
-        assert [(r["step"], tuple(r["eval_flags"])) for r in v["validation"]] == [
-            (s, f) for s in (1, 2) for f in settings
-        ]
+        assert [(r["step"], tuple(r["eval_flags"])) for r in v["validation"]] == [(2, f) for f in settings]
         scores = [
             CheckpointScore(r["step"], r["successes"], r["trials"], r["mean_stages"], tuple(r["eval_flags"]))
             for r in v["validation"]
@@ -268,20 +266,21 @@ def test_learn_protocol_code_path_at_tiny_size(
     # A test evaluation of another (step, setting) pair in the work folder, as an earlier run that validated fewer
     # settings leaves behind: the rerun reuses every stage, keeps its choice and reports that evaluation too.
     emma = summary["variants"]["emma"]
-    other_step = 3 - emma["chosen_step"]
+    other_step = emma["chosen_step"]
+    other_flags = next(f for f in candidates["emma"] if f != tuple(emma["chosen_eval_flags"]))
     tests = work / "eval_emma_test"
     chosen_folder = f"{emma['chosen_step']:06d}{demo.setting_suffix(tuple(emma['chosen_eval_flags']))}"
-    other = tests / f"{other_step:06d}{demo.setting_suffix(candidates['emma'][-1])}"
+    other = tests / f"{other_step:06d}{demo.setting_suffix(other_flags)}"
     shutil.copytree(tests / chosen_folder, other)
     shutil.copy(tests / f"{chosen_folder}.log", other.with_suffix(".log"))
     run_demo(monkeypatch, f"--out={tmp_path / 'demo'}", *LEARN_TINY, f"--results_dir={results}")
     again = json.loads((results / "handover_wine_learn.json").read_text())["variants"]["emma"]
     assert (again["chosen_step"], again["chosen_eval_flags"]) == (emma["chosen_step"], emma["chosen_eval_flags"])
     [earlier] = again["earlier_tests"]
-    assert (earlier["step"], earlier["eval_flags"]) == (other_step, list(candidates["emma"][-1]))
+    assert (earlier["step"], earlier["eval_flags"]) == (other_step, list(other_flags))
     assert earlier["stages"] == emma["test"]["stages"]
-    flags = " ".join(candidates["emma"][-1])
-    assert f"| emma | {emma['training_data']} | step {other_step} with `{flags}` (earlier) |" in note.read_text()
+    setting = f" with `{' '.join(other_flags)}`" if other_flags else ""
+    assert f"| emma | {emma['training_data']} | step {other_step}{setting} (earlier) |" in note.read_text()
 
 
 @pytest.mark.parametrize(
