@@ -29,6 +29,14 @@ def test_defaults() -> None:
     assert WaypointHistory().history == WAYPOINT_HISTORY == 10
 
 
+def test_the_persons_back_step_from_the_table_leaves_waypoints() -> None:
+    # The simulated person steps back 0.45 m after the pick: at the paper's 0.5 m nothing is recorded and the history
+    # is a walker's just past a waypoint; at the default spacing it shows the step.
+    poses = straight_walk(-0.5, 0.45)
+    np.testing.assert_allclose(waypoint_history(poses, history=3, d_thresh=PAPER_SPACING)[-1, :, 0], 0.45, atol=1e-9)
+    np.testing.assert_allclose(waypoint_history(poses, history=3)[-1, :, 0], [0.05, 0.25, 0.45], atol=1e-9)
+
+
 def test_straight_walk_waypoints_every_half_metre() -> None:
     poses = straight_walk(0.5, 3.0)
     out = waypoint_history(poses, d_thresh=PAPER_SPACING)
