@@ -73,6 +73,13 @@ PRESETS: dict[str, dict[str, object]] = {
         # phase: with the crop alone, the same robot images shifted 10 px down gave 0.98).
         "transfer_ego_crop": 0.7,
         "transfer_ego_shift": 12,
+        # The history seen from a pose a few cm and degrees off. The person's head drifts while they pick (4 cm and
+        # 0.15 rad from where they started, at their switch) and the held robot base does not: without it the
+        # navigation head read that drift as "the pick is done, back away" and the robot's exact history as
+        # "stay" (run 16, validation seed 5004: the person's history with the robot's image gave a 0.25-m back step,
+        # the robot's history with the person's image none).
+        "waypoint_jitter_m": 0.05,
+        "waypoint_jitter_rad": 0.15,
         "phase_switch": "wait",  # the paper's ramp turned run 8's base toward later navigation waypoints in the reach
         # No random shift (image_shift stays 0): at 64 px the glass's whole 30-cm range spans 8 ego pixels, and a
         # 4-px shift moved its apparent place by up to 15 cm. Step 4000 of the same training with and without it, on
@@ -122,6 +129,9 @@ class EmmaConfig(PreTrainedConfig):
         proprio_dropout: training-time probability of hiding a sample's proprioception tokens from the trunk,
             so that the actions cannot be read off the state alone (the "copycat" failure of behaviour
             cloning); 0 disables it. Never applied at inference.
+        waypoint_jitter_m / waypoint_jitter_rad: training-time std of a random SE(2) offset (x and y in metres,
+            heading in radians) of the pose the waypoint history is expressed at, one per sample
+            (``modeling_emma.offset_waypoints``); 0 disables it. Never applied at inference.
         n_image_tokens / n_proprio_tokens / n_waypoint_tokens: latent tokens emitted by each stem.
         transfer_inputs: what the navigation and phase heads (trained on human data only) read: ``all`` (the
             paper) the trunk's pass over every token, ``shared`` a second pass of the same trunk over the
@@ -185,6 +195,8 @@ class EmmaConfig(PreTrainedConfig):
     image_size: int | None = 112
     image_shift: int = 0
     proprio_dropout: float = 0.0
+    waypoint_jitter_m: float = 0.0
+    waypoint_jitter_rad: float = 0.0
     n_image_tokens: int = 16
     n_proprio_tokens: int = 8
     n_waypoint_tokens: int = 4
@@ -276,6 +288,11 @@ class EmmaConfig(PreTrainedConfig):
             )
         if self.image_shift < 0:
             raise ValueError(f"image_shift must be >= 0 pixels, got {self.image_shift}")
+        if min(self.waypoint_jitter_m, self.waypoint_jitter_rad) < 0:
+            raise ValueError(
+                f"waypoint_jitter_m and waypoint_jitter_rad must be >= 0, got {self.waypoint_jitter_m}, "
+                f"{self.waypoint_jitter_rad}"
+            )
         if not 0.0 <= self.proprio_dropout < 1.0:
             raise ValueError(f"proprio_dropout must be in [0, 1), got {self.proprio_dropout}")
         if self.image_size is not None and self.image_size < 32:

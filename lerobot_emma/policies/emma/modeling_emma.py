@@ -52,8 +52,8 @@ from lerobot_emma.lerobot_compat import use_column_queries
 from lerobot_emma.phase_control import arm_hold_mask, arms_moving, chunk_at_rest, modulate_navigation
 
 from .configuration_emma import EmmaConfig, EmmaSeparateConfig
-from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, clamp_robot_command
-from .targets import HEAD_SLICES, embodiment_index, head_masks, observation_dim_masks
+from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, WAYPOINT_MEAN, WAYPOINT_STD, clamp_robot_command
+from .targets import HEAD_SLICES, embodiment_index, head_masks, observation_dim_masks, wrap_angle_torch
 
 logger = logging.getLogger(__name__)
 _S = schema.ACTION_SLICES
@@ -184,6 +184,23 @@ class VectorStem(nn.Module):
         return self.stem(self.value(x) + self.item + v * self.valid)
 
 
+def offset_waypoints(waypoints: Tensor, mean: Tensor, std: Tensor, offset: Tensor) -> Tensor:
+    """The normalized (B, 3 * K_h) waypoint history as seen from the pose at ``offset`` (B, 3: x, y, heading) in
+    the frame at t, per sample; ``mean`` and ``std`` (B, 3 * K_h) are the statistics it was normalized with.
+
+    Every waypoint of a sample moves together, so the history keeps its shape and only its placement relative to
+    "here" changes.
+    """
+    b = waypoints.shape[0]
+    raw = (waypoints * std + mean).reshape(b, -1, 3)
+    cos, sin = torch.cos(offset[:, 2:3]), torch.sin(offset[:, 2:3])
+    dx, dy = raw[..., 0] - offset[:, 0:1], raw[..., 1] - offset[:, 1:2]
+    moved = torch.stack(
+        [cos * dx + sin * dy, -sin * dx + cos * dy, wrap_angle_torch(raw[..., 2] - offset[:, 2:3])], dim=-1
+    )
+    return (moved.reshape(b, -1) - mean) / std
+
+
 def mlp_head(dim: int, hidden: int, out: int) -> nn.Sequential:
     """Shallow per-token MLP head."""
     return nn.Sequential(nn.Linear(dim, hidden), nn.GELU(), nn.Linear(hidden, out))
@@ -281,9 +298,14 @@ class EmmaModel(nn.Module):
             )
 
         wp_valid = valid[:, schema.OBS_VALID_NAMES.index("waypoints")]
-        wp_tokens = self.waypoint_stem(
-            batch[schema.OBS_WAYPOINTS].float(), wp_valid[:, None].expand(b, cfg.waypoint_history)
-        )
+        waypoints = batch[schema.OBS_WAYPOINTS].float()
+        if self.training and (cfg.waypoint_jitter_m or cfg.waypoint_jitter_rad):
+            if WAYPOINT_MEAN not in batch:
+                raise KeyError(f"waypoint jitter needs {WAYPOINT_MEAN!r}: run the EMMA preprocessor first")
+            sigma = torch.tensor([cfg.waypoint_jitter_m, cfg.waypoint_jitter_m, cfg.waypoint_jitter_rad], device=device)
+            offset = torch.randn(b, 3, device=device) * sigma
+            waypoints = offset_waypoints(waypoints, batch[WAYPOINT_MEAN].float(), batch[WAYPOINT_STD].float(), offset)
+        wp_tokens = self.waypoint_stem(waypoints, wp_valid[:, None].expand(b, cfg.waypoint_history))
 
         groups = (ego_tokens, wrist_tokens[:, :n_img], wrist_tokens[:, n_img:], proprio, wp_tokens)
         tokens = [self.action_tokens.expand(b, -1, -1)] + [g + self.slot_embed[i] for i, g in enumerate(groups)]

@@ -67,6 +67,9 @@ logger = logging.getLogger(__name__)
 DECODE_MEAN = "emma.action_mean"
 DECODE_STD = "emma.action_std"
 RAW_STATE = "emma.state_raw"
+# The waypoint history's statistics per sample: training augmentation perturbs the history in metres and radians.
+WAYPOINT_MEAN = "emma.waypoints_mean"
+WAYPOINT_STD = "emma.waypoints_std"
 
 
 # ------------------------------------------------------------------------------------------ steps
@@ -156,6 +159,8 @@ class EmmaSourceNormalizerStep(ProcessorStep):
             mean = self._stacked(key, "mean", x.device, x.shape[-1])[emb]
             std = self._stacked(key, "std", x.device, x.shape[-1])[emb]
             obs[key] = (x - mean) / std
+            if key == schema.OBS_WAYPOINTS:
+                comp[WAYPOINT_MEAN], comp[WAYPOINT_STD] = mean, std
         width = len(schema.ACTION_NAMES)
         a_mean = self._stacked(schema.ACTION, "mean", emb.device, width)[emb]
         a_std = self._stacked(schema.ACTION, "std", emb.device, width)[emb]
