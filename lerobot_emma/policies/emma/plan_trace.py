@@ -6,8 +6,8 @@ Every argument but ``--trace`` goes to ``lerobot-eval`` unchanged. Each line hol
 with ``--eval.batch_size=1``): the episode and re-plan index, the base pose (odometry, x y heading), P(navigation)
 of steps 1, 10 and 20 of the chunk, the navigation head's base poses at those steps (in the base frame at t), the
 newest and oldest waypoints of the history (ego frame at t), and the mean (v, omega) of the executed steps.
-``trace.png`` beside it plots the base path coloured by P(navigation) and the commands over time: where a policy
-stops, turns or drives off shows at a glance, and which head decided it in the numbers.
+The figure beside it (the same name, ``.png``) plots the base path coloured by P(navigation) and the commands over
+time: where a policy stops, turns or drives off shows at a glance, and which head decided it in the numbers.
 """
 
 from __future__ import annotations
