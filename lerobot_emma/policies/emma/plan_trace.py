@@ -29,9 +29,9 @@ _POSE = schema.ACTION_SLICES["base_pose"]
 TRACE_STEPS = (0, 9, 19)  # chunk steps reported (0-based)
 
 
-def trace_row(policy: EmmaPolicy, batch: dict[str, Tensor], commands: Tensor) -> dict:
-    """What one re-plan of sample 0 saw and decided (see the module docstring); ``commands`` is its (B, K, 16) chunk."""
-    pred = policy.head_outputs(batch)
+def trace_row(policy: EmmaPolicy, batch: dict[str, Tensor], pred: dict[str, Tensor], commands: Tensor) -> dict:
+    """What one re-plan of sample 0 saw and decided (see the module docstring): its preprocessed ``batch``, the heads'
+    raw outputs ``pred`` and the (B, K, 16) command chunk."""
     mean, std = batch[DECODE_MEAN].float(), batch[DECODE_STD].float()
     nav = pred["nav"].float() * std[:, None, _POSE] + mean[:, None, _POSE]
     waypoints = batch[schema.OBS_WAYPOINTS].float() * batch[WAYPOINT_STD] + batch[WAYPOINT_MEAN]
@@ -57,18 +57,23 @@ class PlanTracer:
         self.rows: list[dict] = []
         self._episode = 0
         self._replan = 0
-        self._originals = (EmmaPolicy.predict_action_chunk, EmmaPolicy.reset)
+        self._heads: tuple[dict[str, Tensor], dict[str, Tensor]] | None = None  # the re-plan's (batch, outputs)
+        self._originals = (EmmaPolicy.predict_action_chunk, EmmaPolicy.reset, EmmaPolicy.head_outputs)
 
     def __enter__(self) -> PlanTracer:
-        predict, reset = self._originals
+        predict, reset, head_outputs = self._originals
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.path.write_text("")
         tracer = self
 
+        def kept_head_outputs(policy: EmmaPolicy, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+            tracer._heads = (batch, head_outputs(policy, batch))
+            return tracer._heads[1]
+
         def traced_predict(policy: EmmaPolicy, batch: dict[str, Tensor]) -> Tensor:
             commands = predict(policy, batch)
-            with torch.no_grad():
-                row = {"episode": tracer._episode, "replan": tracer._replan, **trace_row(policy, batch, commands)}
+            seen, pred = tracer._heads
+            row = {"episode": tracer._episode, "replan": tracer._replan, **trace_row(policy, seen, pred, commands)}
             tracer.rows.append(row)
             with tracer.path.open("a") as f:
                 f.write(json.dumps(row) + "\n")
@@ -83,10 +88,14 @@ class PlanTracer:
 
         EmmaPolicy.predict_action_chunk = traced_predict  # type: ignore[method-assign]
         EmmaPolicy.reset = traced_reset  # type: ignore[method-assign]
+        EmmaPolicy.head_outputs = kept_head_outputs  # type: ignore[method-assign]
         return self
 
     def __exit__(self, *exc: object) -> None:
-        EmmaPolicy.predict_action_chunk, EmmaPolicy.reset = self._originals  # type: ignore[method-assign]
+        predict, reset, head_outputs = self._originals
+        EmmaPolicy.predict_action_chunk = predict  # type: ignore[method-assign]
+        EmmaPolicy.reset = reset  # type: ignore[method-assign]
+        EmmaPolicy.head_outputs = head_outputs  # type: ignore[method-assign]
 
 
 def plot_trace(rows: list[dict], path: Path) -> None:
