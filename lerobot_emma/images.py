@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor
@@ -50,3 +52,22 @@ def random_shift(
     # (N, H, W, C) gathered from padded (N, C, H + 2p, W + 2p)
     out = padded.permute(0, 2, 3, 1)[batch, rows[:, :, None], cols[:, None, :]]
     return out.permute(0, 3, 1, 2)
+
+
+def yaw_shift_pixels(yaw: Tensor, width: int, fov_deg: float) -> Tensor:
+    """Columns by which turning a pinhole camera (horizontal field of view ``fov_deg``, ``width`` px) left by ``yaw``
+    (rad) moves what was at the image centre to the right: ``f tan(yaw)``."""
+    return width / 2 / math.tan(math.radians(fov_deg) / 2) * torch.tan(yaw)
+
+
+def horizontal_shift(images: Tensor, pixels: Tensor) -> Tensor:
+    """(N, C, H, W) images each moved ``pixels`` (N,) columns to the right (fractional: bilinear), the vacated
+    columns filled by replicating the edge."""
+    n, _, h, w = images.shape
+    if pixels.shape != (n,):
+        raise ValueError(f"pixels must have shape ({n},), got {tuple(pixels.shape)}")
+    theta = torch.zeros(n, 2, 3, device=images.device, dtype=images.dtype)
+    theta[:, 0, 0] = theta[:, 1, 1] = 1.0
+    theta[:, 0, 2] = -2.0 * pixels.to(images.dtype) / w  # output column u samples input column u - pixels
+    grid = F.affine_grid(theta, [n, 1, h, w], align_corners=False)
+    return F.grid_sample(images, grid, mode="bilinear", padding_mode="border", align_corners=False)

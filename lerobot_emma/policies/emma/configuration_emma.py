@@ -25,6 +25,7 @@ The paper's "w/o phase identification" ablation is ``--policy.use_phase_modulati
 
 from __future__ import annotations
 
+import math
 from dataclasses import MISSING, dataclass, field, fields
 
 import torch
@@ -80,6 +81,11 @@ PRESETS: dict[str, dict[str, object]] = {
         # the robot's history with the person's image none).
         "waypoint_jitter_m": 0.05,
         "waypoint_jitter_rad": 0.15,
+        # The navigation pass sees the person's view turned by up to 0.3 rad, with the path turned to match: in the
+        # human data whom they walk to is centred, so nothing taught the heads to steer toward them (run 18's robot
+        # turned a fixed 1.4 rad and drove past the person standing 0.48 rad right of its heading). It reads the
+        # central 44 of 64 columns (+-0.6 rad).
+        "transfer_ego_yaw_rad": 0.3,
         "phase_switch": "wait",  # the paper's ramp turned run 8's base toward later navigation waypoints in the reach
         # No random shift (image_shift stays 0): at 64 px the glass's whole 30-cm range spans 8 ego pixels, and a
         # 4-px shift moved its apparent place by up to 15 cm. Step 4000 of the same training with and without it, on
@@ -145,6 +151,14 @@ class EmmaConfig(PreTrainedConfig):
             what the navigation and phase heads read; 0 disables it. A person's head pitch changes with the phase
             (about 49 deg down at the table, 20 walking, 35 at the handover) while the robot's camera pitch is fixed,
             so unshifted human images teach the horizon's row as the phase. Never applied at inference.
+        transfer_ego_yaw_rad: training-time random yaw (uniform in +-value, human samples) of the navigation pass:
+            the ego image it reads moves sideways by the pixels that turn moves the image centre (a pinhole camera of
+            ``ego_fov_deg``) and the navigation targets are re-expressed in the turned frame, while the waypoint history
+            is not. A person walks with whom they walk to centred in view; this shows them off to the side, with the
+            path that turns toward them, so the heads learn to steer by what they see. The navigation pass then reads
+            the image's centre, the largest turn's shift in from each side, in training and at inference alike, so a
+            turned view is all image (a replicated edge would tell the turn). 0 disables it.
+        ego_fov_deg: horizontal field of view of the ego image (the sim's and the converter's rectified camera).
         dim_model, n_heads, dim_feedforward, n_layers, dropout: trunk (and stem attention) sizes.
         use_phase_modulation: phase-aware control at inference (paper IV-C); False is the ablation and the
             Mobile-ALOHA-style baseline.
@@ -203,6 +217,8 @@ class EmmaConfig(PreTrainedConfig):
     transfer_inputs: str = "all"
     transfer_ego_crop: float = 1.0
     transfer_ego_shift: int = 0
+    transfer_ego_yaw_rad: float = 0.0
+    ego_fov_deg: float = 90.0
 
     # Trunk.
     dim_model: int = 256
@@ -263,10 +279,19 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(f"transfer_ego_crop must be in (0, 1], got {self.transfer_ego_crop}")
         if self.transfer_ego_shift < 0:
             raise ValueError(f"transfer_ego_shift must be >= 0 pixels, got {self.transfer_ego_shift}")
-        if (self.transfer_ego_crop < 1.0 or self.transfer_ego_shift) and self.transfer_inputs != "shared":
+        if not 0.0 < self.ego_fov_deg < 180.0:
+            raise ValueError(f"ego_fov_deg must be in (0, 180), got {self.ego_fov_deg}")
+        if not 0.0 <= self.transfer_ego_yaw_rad < math.radians(self.ego_fov_deg) / 2:
             raise ValueError(
-                "transfer_ego_crop and transfer_ego_shift change the navigation and phase pass: they need "
-                "transfer_inputs=shared"
+                f"transfer_ego_yaw_rad must be in [0, ego_fov_deg / 2) = [0, {math.radians(self.ego_fov_deg) / 2:.3f}) "
+                f"rad, got {self.transfer_ego_yaw_rad}"
+            )
+        if (
+            self.transfer_ego_crop < 1.0 or self.transfer_ego_shift or self.transfer_ego_yaw_rad
+        ) and self.transfer_inputs != "shared":
+            raise ValueError(
+                "transfer_ego_crop, transfer_ego_shift and transfer_ego_yaw_rad change the navigation and phase pass: "
+                "they need transfer_inputs=shared"
             )
         if self.phase_switch not in PHASE_SWITCHES:
             raise ValueError(f"phase_switch must be one of {PHASE_SWITCHES}, got {self.phase_switch!r}")

@@ -47,7 +47,7 @@ from torchvision.ops.misc import FrozenBatchNorm2d
 
 from lerobot_emma import schema
 from lerobot_emma.geometry import se2_relative
-from lerobot_emma.images import random_shift, resize_to_height
+from lerobot_emma.images import horizontal_shift, random_shift, resize_to_height, yaw_shift_pixels
 from lerobot_emma.lerobot_compat import use_column_queries
 from lerobot_emma.phase_control import arm_hold_mask, arms_moving, chunk_at_rest, modulate_navigation
 
@@ -185,11 +185,12 @@ class VectorStem(nn.Module):
 
 
 def offset_waypoints(waypoints: Tensor, mean: Tensor, std: Tensor, offset: Tensor) -> Tensor:
-    """The normalized (B, 3 * K_h) waypoint history as seen from the pose at ``offset`` (B, 3: x, y, heading) in
-    the frame at t, per sample; ``mean`` and ``std`` (B, 3 * K_h) are the statistics it was normalized with.
+    """The normalized (B, 3 * K) poses (the waypoint history, or a base-pose chunk) as seen from the pose at
+    ``offset`` (B, 3: x, y, heading) in the frame at t, per sample; ``mean`` and ``std`` (B, 3 * K) are the
+    statistics they were normalized with.
 
-    Every waypoint of a sample moves together, so the history keeps its shape and only its placement relative to
-    "here" changes.
+    Every pose of a sample moves together, so the path keeps its shape and only its placement relative to "here"
+    changes.
     """
     b = waypoints.shape[0]
     raw = (waypoints * std + mean).reshape(b, -1, 3)
@@ -199,6 +200,20 @@ def offset_waypoints(waypoints: Tensor, mean: Tensor, std: Tensor, offset: Tenso
         [cos * dx + sin * dy, -sin * dx + cos * dy, wrap_angle_torch(raw[..., 2] - offset[:, 2:3])], dim=-1
     )
     return (moved.reshape(b, -1) - mean) / std
+
+
+def turn_nav_targets(targets: Tensor, mean: Tensor, std: Tensor, yaw: Tensor) -> Tensor:
+    """The normalized model chunk ``targets`` (B, K, A) with its base poses re-expressed in the frame at t turned
+    left by ``yaw`` (B,); ``mean`` and ``std`` (B, A) are the statistics it was normalized with."""
+    b, k, _ = targets.shape
+    cut = HEAD_SLICES["nav"]
+    offset = torch.zeros(b, 3, device=targets.device, dtype=targets.dtype)
+    offset[:, 2] = yaw
+    poses = targets[..., cut].reshape(b, -1)
+    turned = offset_waypoints(poses, mean[:, cut].repeat(1, k), std[:, cut].repeat(1, k), offset)
+    out = targets.clone()
+    out[..., cut] = turned.reshape(b, k, -1)
+    return out
 
 
 def mlp_head(dim: int, hidden: int, out: int) -> nn.Sequential:
@@ -258,7 +273,8 @@ class EmmaModel(nn.Module):
             x = random_shift(x, self.config.image_shift)
         return (x - self.image_mean) / self.image_std
 
-    def forward(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+    def forward(self, batch: dict[str, Tensor], transfer_yaw: Tensor | None = None) -> dict[str, Tensor]:
+        """Head outputs; ``transfer_yaw`` (B,) turns the navigation pass's ego image (``transfer_ego_yaw_rad``)."""
         cfg = self.config
         ego = batch[schema.OBS_IMAGE_EGO]
         b, d, device = ego.shape[0], cfg.dim_model, ego.device
@@ -329,9 +345,15 @@ class EmmaModel(nn.Module):
             ).to(device)
             shared = tokens[:, keep]
             shift = cfg.transfer_ego_shift if self.training else 0
-            if cfg.transfer_ego_crop < 1.0 or shift:
+            if cfg.transfer_ego_crop < 1.0 or shift or cfg.transfer_ego_yaw_rad:
                 top = ego[..., : max(1, round(ego.shape[-2] * cfg.transfer_ego_crop)), :]
                 top = random_shift(top, shift, vertical_only=True)
+                if cfg.transfer_ego_yaw_rad:  # the centre only, so that a turned view has no replicated edge
+                    width = top.shape[-1]
+                    if transfer_yaw is not None:
+                        top = horizontal_shift(top, yaw_shift_pixels(transfer_yaw, width, cfg.ego_fov_deg))
+                    margin = math.ceil(yaw_shift_pixels(torch.tensor(cfg.transfer_ego_yaw_rad), width, cfg.ego_fov_deg))
+                    top = top[..., margin : width - margin]
                 cropped = self.ego_stem(self.ego_backbone(top)["feature_map"]) + self.slot_embed[0]
                 shared = torch.cat([shared[:, : cfg.chunk_size], cropped, shared[:, start:]], dim=1)
             transfer = self.trunk(shared, src_key_padding_mask=ignore[:, keep])[:, : cfg.chunk_size]
@@ -406,8 +428,14 @@ class EmmaPolicy(PreTrainedPolicy):
                 f"action must be the preprocessed (B, {self.config.chunk_size}, {len(schema.ACTION_NAMES)}) model "
                 f"chunk (run the EMMA preprocessor), got {tuple(targets.shape)}"
             )
-        pred = self.head_outputs(batch)
         emb = embodiment_index(batch[schema.OBS_EMBODIMENT]).to(targets.device)
+        if self.training and self.config.transfer_ego_yaw_rad:
+            yaw = (torch.rand(emb.shape[0], device=targets.device) * 2 - 1) * self.config.transfer_ego_yaw_rad
+            yaw = torch.where(emb == HUMAN, yaw, torch.zeros_like(yaw))
+            pred = self.model(batch, transfer_yaw=yaw)
+            targets = turn_nav_targets(targets, batch[DECODE_MEAN].float(), batch[DECODE_STD].float(), yaw)
+        else:
+            pred = self.head_outputs(batch)
         masks = head_masks(targets, emb)
         errors = {head: (pred[head] - targets[..., HEAD_SLICES[head]]).abs() for head in ("joints", "ee", "nav")}
         errors["phase"] = F.binary_cross_entropy_with_logits(
