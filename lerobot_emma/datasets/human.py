@@ -58,8 +58,8 @@ class HumanConvertConfig:
     calibration: str = "auto"  # "auto": calibration file of the folder; "vrs": the VRS factory calibration
     retarget: bool = True  # False: raw ground-projected head poses (ablation)
     task: str = "human demonstration"
+    # Spaced waypoints.D_THRESH apart, as the robot's own history (robot_observation): no flag, so the two agree.
     waypoint_history: int = schema.WAYPOINT_HISTORY
-    waypoint_spacing_m: float = D_THRESH
     max_hand_gap_us: int = MAX_HAND_GAP_US
     # Fewer RGB frames than this fraction within the trajectory's time span: refused as a wrong pairing of files or
     # clocks (RGB frames outside it are dropped, with a warning, whatever the fraction).
@@ -214,7 +214,7 @@ def build_human_episode(folder: str | Path, config: HumanConvertConfig | None = 
     else:
         base_pose, v, omega = raw_navigation(head_se2, dt)
     phases = identify_phases(T_world_camera[:, :3, 3], palms_world, fps, config.phase_config)
-    waypoints = waypoint_history(head_se2, config.waypoint_history, config.waypoint_spacing_m)
+    waypoints = waypoint_history(head_se2, config.waypoint_history, D_THRESH)
     position, quat = pose_to_position_quat(T_world_camera)
 
     obs_valid = np.zeros((n, len(schema.OBS_VALID_NAMES)))
