@@ -36,6 +36,7 @@ from lerobot_emma.aria.mps import HandPoses, MPSFormatError, Trajectory
 from lerobot_emma.aria.rectify import Rectifier
 from lerobot_emma.datasets.episode import Episode, action_rows, check_frame_rate, zero_images
 from lerobot_emma.datasets.frames import VideoFrames, VrsFrames
+from lerobot_emma.embodiment.rig import RigGeometry
 from lerobot_emma.geometry import ground_project, invert_pose, pose_to_position_quat, transform_points, wrap_angle
 from lerobot_emma.phase import PhaseConfig, identify_phases
 from lerobot_emma.retarget import RetargetConfig, retarget_navigation
@@ -58,6 +59,10 @@ class HumanConvertConfig:
     calibration: str = "auto"  # "auto": calibration file of the folder; "vrs": the VRS factory calibration
     retarget: bool = True  # False: raw ground-projected head poses (ablation)
     task: str = "human demonstration"
+    # How far ahead of its base centre the robot's ego camera sits (the sim rig's): the base poses (labels, waypoints)
+    # are the camera's ground projection moved back by this along its heading, so the robot's camera, not its base
+    # centre, follows the person's eyes (0: the paper's head projection).
+    camera_ahead_m: float = RigGeometry().ego_pos[0]
     # Spaced waypoints.D_THRESH apart, as the robot's own history (robot_observation): no flag, so the two agree.
     waypoint_history: int = schema.WAYPOINT_HISTORY
     max_hand_gap_us: int = MAX_HAND_GAP_US
@@ -206,15 +211,17 @@ def build_human_episode(folder: str | Path, config: HumanConvertConfig | None = 
 
     dt = 1.0 / fps
     head_se2 = ground_project(T_world_camera)
+    heading = head_se2[:, 2]
+    base_se2 = head_se2 - config.camera_ahead_m * np.stack([np.cos(heading), np.sin(heading), 0 * heading], axis=1)
     if config.retarget:
-        result = retarget_navigation(head_se2, dt, config.retarget_config)
+        result = retarget_navigation(base_se2, dt, config.retarget_config)
         if not result.success:
             logger.warning("%s: retargeting did not converge (%s)", recording.root, result.status)
         base_pose, v, omega = result.poses, result.v, result.omega
     else:
-        base_pose, v, omega = raw_navigation(head_se2, dt)
+        base_pose, v, omega = raw_navigation(base_se2, dt)
     phases = identify_phases(T_world_camera[:, :3, 3], palms_world, fps, config.phase_config)
-    waypoints = waypoint_history(head_se2, config.waypoint_history, D_THRESH)
+    waypoints = waypoint_history(base_se2, config.waypoint_history, D_THRESH)
     position, quat = pose_to_position_quat(T_world_camera)
 
     obs_valid = np.zeros((n, len(schema.OBS_VALID_NAMES)))

@@ -12,6 +12,7 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_emma import schema, testing
+from lerobot_emma.embodiment import rig
 from lerobot_emma.aria.calibration import T_SENSOR_UPRIGHT, CameraCalibration
 from lerobot_emma.aria.camera_models import PinholeCamera, fisheye624_project
 from lerobot_emma.aria.mps import MPSFormatError
@@ -186,9 +187,14 @@ def test_retargeted_and_raw_navigation(tmp_path: Path) -> None:
     camera = raw.arrays[schema.OBS_CAMERA_POSE].astype(np.float64)
     head = ground_project(pose_matrix(camera[:, :3], camera[:, 3:]))
     raw_poses = raw.arrays[schema.ACTION].astype(np.float64)[:, schema.ACTION_SLICES["base_pose"]]
-    np.testing.assert_allclose(raw_poses[:, :2], head[:, :2], atol=1e-5)
+    # The base that puts the robot's ego camera (rig.camera_pose_in_world) where the person's camera is.
+    robot_camera = np.stack([rig.camera_pose_in_world(pose, rig.RigGeometry()) for pose in raw_poses])
+    np.testing.assert_allclose(robot_camera[:, :2], camera[:, :2], atol=1e-5)
     np.testing.assert_allclose(wrap_angle(raw_poses[:, 2] - head[:, 2]), 0, atol=1e-5)
-    np.testing.assert_allclose(raw.arrays[schema.OBS_BASE_POSE][:, :2], head[:, :2], atol=1e-5)
+    np.testing.assert_allclose(raw.arrays[schema.OBS_BASE_POSE], raw_poses, atol=1e-5)
+    head_config = HumanConvertConfig(image_height=32, image_width=32, retarget=False, camera_ahead_m=0.0)
+    at_head = build_human_episode(recording, head_config)
+    np.testing.assert_allclose(at_head.arrays[schema.OBS_BASE_POSE][:, :2], head[:, :2], atol=1e-5)
     assert np.abs(retarget.arrays[schema.OBS_BASE_POSE] - raw.arrays[schema.OBS_BASE_POSE]).max() > 1e-3
     config = HumanConvertConfig(image_height=32, image_width=32)
     job = Job(build_human_episode, (recording, config), "walk")
