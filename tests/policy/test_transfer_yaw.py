@@ -59,13 +59,15 @@ def test_turned_targets_are_the_path_seen_from_the_turned_frame() -> None:
     torch.testing.assert_close(got[..., others], raw[..., others])
 
 
-def test_only_human_samples_are_turned_and_only_in_training(tiny_dataset):
+def test_only_navigating_human_samples_are_turned_and_only_in_training(tiny_dataset):
     root, _ = tiny_dataset
     config = tiny_config(transfer_inputs="shared", transfer_ego_yaw_rad=0.3, dropout=0.0)  # no other randomness
     policy, pre, _, dataset = make_all(root, config)
-    batch = pre(collate(dataset, [2, 9, N_FRAMES + 2, N_FRAMES + 9]))  # human and robot frames
-    human = batch[schema.OBS_EMBODIMENT].flatten().long() == HUMAN
-    assert human.any() and (~human).any()
+    # Human frames labelled manipulation (2) and navigation (20, 25) at t, robot frames (phase invalid).
+    batch = pre(collate(dataset, [2, 20, 25, N_FRAMES + 2, N_FRAMES + 9]))
+    navigating = torch.tensor([False, True, True, False, False])
+    assert (batch[schema.OBS_EMBODIMENT].flatten().long() == HUMAN).tolist() == [True] * 3 + [False] * 2
+    assert (batch[schema.ACTION][:, 0, S["phase"].start] > 0.5).tolist()[:3] == navigating.tolist()[:3]
 
     def nav_loss() -> torch.Tensor:
         return policy.per_head_losses(copy.deepcopy(batch))[0]["nav"]
@@ -74,8 +76,8 @@ def test_only_human_samples_are_turned_and_only_in_training(tiny_dataset):
     turned = nav_loss()
     policy.eval()
     straight = nav_loss()
-    assert (turned[human] - straight[human]).abs().min() > 1e-3
-    torch.testing.assert_close(turned[~human], straight[~human])
+    assert (turned[navigating] - straight[navigating]).abs().min() > 1e-3
+    torch.testing.assert_close(turned[~navigating], straight[~navigating])
 
 
 def test_the_navigation_pass_reads_the_centre_whatever_the_edges_show(tiny_dataset):

@@ -53,7 +53,7 @@ from lerobot_emma.phase_control import arm_hold_mask, arms_moving, chunk_at_rest
 
 from .configuration_emma import EmmaConfig, EmmaSeparateConfig
 from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, WAYPOINT_MEAN, WAYPOINT_STD, clamp_robot_command
-from .targets import HEAD_SLICES, embodiment_index, head_masks, observation_dim_masks, wrap_angle_torch
+from .targets import FLAG_PHASE, HEAD_SLICES, embodiment_index, head_masks, observation_dim_masks, wrap_angle_torch
 
 logger = logging.getLogger(__name__)
 _S = schema.ACTION_SLICES
@@ -431,7 +431,8 @@ class EmmaPolicy(PreTrainedPolicy):
         emb = embodiment_index(batch[schema.OBS_EMBODIMENT]).to(targets.device)
         if self.training and self.config.transfer_ego_yaw_rad:
             yaw = (torch.rand(emb.shape[0], device=targets.device) * 2 - 1) * self.config.transfer_ego_yaw_rad
-            yaw = torch.where(emb == HUMAN, yaw, torch.zeros_like(yaw))
+            navigating = targets[:, 0, HEAD_SLICES["phase"].start] * targets[:, 0, FLAG_PHASE] > 0.5
+            yaw = torch.where((emb == HUMAN) & navigating, yaw, torch.zeros_like(yaw))
             pred = self.model(batch, transfer_yaw=yaw)
             targets = turn_nav_targets(targets, batch[DECODE_MEAN].float(), batch[DECODE_STD].float(), yaw)
         else:
