@@ -212,7 +212,8 @@ def build_human_episode(folder: str | Path, config: HumanConvertConfig | None = 
     dt = 1.0 / fps
     head_se2 = ground_project(T_world_camera)
     heading = head_se2[:, 2]
-    base_se2 = head_se2 - config.camera_ahead_m * np.stack([np.cos(heading), np.sin(heading), 0 * heading], axis=1)
+    back = config.camera_ahead_m * np.stack([np.cos(heading), np.sin(heading), np.zeros_like(heading)], axis=1)
+    base_se2 = head_se2 - back
     if config.retarget:
         result = retarget_navigation(base_se2, dt, config.retarget_config)
         if not result.success:

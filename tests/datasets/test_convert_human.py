@@ -12,13 +12,13 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_emma import schema, testing
-from lerobot_emma.embodiment import rig
 from lerobot_emma.aria.calibration import T_SENSOR_UPRIGHT, CameraCalibration
 from lerobot_emma.aria.camera_models import PinholeCamera, fisheye624_project
 from lerobot_emma.aria.mps import MPSFormatError
 from lerobot_emma.aria.rectify import Rectifier
 from lerobot_emma.datasets.human import HumanConvertConfig, build_human_episode, output_times
 from lerobot_emma.datasets.writer import ConversionError, Job, WriteOptions, convert_jobs, push_to_hub
+from lerobot_emma.embodiment import rig
 from lerobot_emma.geometry import ground_project, pose_matrix, unicycle_step, wrap_angle
 from lerobot_emma.scripts import convert_human
 from lerobot_emma.scripts.convert_human import ConvertHumanConfig

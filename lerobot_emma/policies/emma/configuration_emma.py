@@ -153,13 +153,12 @@ class EmmaConfig(PreTrainedConfig):
             (about 49 deg down at the table, 20 walking, 35 at the handover) while the robot's camera pitch is fixed,
             so unshifted human images teach the horizon's row as the phase. Never applied at inference.
         transfer_ego_yaw_rad: training-time random yaw (uniform in +-value; human samples labelled navigation at t) of
-            the navigation pass:
-            the ego image it reads moves sideways by the pixels that turn moves the image centre (a pinhole camera of
-            ``ego_fov_deg``) and the navigation targets are re-expressed in the turned frame, while the waypoint history
-            is not. A person walks with whom they walk to centred in view; this shows them off to the side, with the
-            path that turns toward them, so the heads learn to steer by what they see. The navigation pass then reads
-            the image's centre, the largest turn's shift in from each side, in training and at inference alike, so a
-            turned view is all image (a replicated edge would tell the turn). 0 disables it.
+            the navigation pass: the ego image it reads moves sideways by the pixels that turn moves the image centre
+            (a pinhole camera of ``ego_fov_deg``) and the navigation targets are re-expressed in the turned frame, while
+            the waypoint history is not. A person walks with whom they walk to centred in view; this shows them off to
+            the side, with the path that turns toward them, so the heads learn to steer by what they see. The
+            navigation pass then reads the image's centre, the largest turn's shift in from each side, in training and
+            at inference alike, so a turned view is all image (a replicated edge would tell the turn). 0 disables it.
         ego_fov_deg: horizontal field of view of the ego image (the sim's and the converter's rectified camera).
         dim_model, n_heads, dim_feedforward, n_layers, dropout: trunk (and stem attention) sizes.
         use_phase_modulation: phase-aware control at inference (paper IV-C); False is the ablation and the
