@@ -4,7 +4,8 @@ One ``EmmaEnv`` step = one 30 Hz control period: 17 physics substeps, the task's
 the robot observations (FK, waypoints) and, with cameras, the ``ego``, ``wrist_left`` and ``wrist_right``
 renders at the default 224 x 224. The process is pinned to one core (``os.sched_setaffinity``) and Mesa's
 llvmpipe to one thread. Baseline measured in the same process: the same env rendering with MuJoCo's
-default-style quality (4096 shadow map, 4x multisampling), which the scenes turn off.
+default-style quality (4096 shadow map, 4x multisampling, 28 x 16 slices x stacks and 4 quads per face for the
+built-in meshes), which the scenes turn off or coarsen.
 
 Target from the issue: >= 50 env steps/s at 224 x 224 with three cameras on this machine.
 """
@@ -57,8 +58,8 @@ def run(args: argparse.Namespace) -> dict:
         pinned = "not pinned (no sched_setaffinity)"
     rows, results = [], {}
     cases = (
-        ("baseline: shadows + 4x MSAA", True, True),
-        ("3 cameras, shadows/MSAA off", True, False),
+        ("baseline: MuJoCo default quality", True, True),
+        ("3 cameras, the scenes' quality", True, False),
         ("physics only", False, False),
     )
     for task in TASKS:
@@ -67,6 +68,8 @@ def run(args: argparse.Namespace) -> dict:
             if fancy:
                 env.sim.model.vis.quality.shadowsize = 4096
                 env.sim.model.vis.quality.offsamples = 4
+                env.sim.model.vis.quality.numslices, env.sim.model.vis.quality.numstacks = 28, 16
+                env.sim.model.vis.quality.numquads = 4
             rate = _time_steps(env, steps, quiet, f"{task}: {label}")
             env.close()
             results[(task, label)] = rate

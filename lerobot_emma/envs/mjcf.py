@@ -298,7 +298,9 @@ def _model_root(name: str, timestep: float) -> tuple[ET.Element, ET.Element]:
     _sub(root, "compiler", angle="radian", autolimits="true")
     _sub(root, "option", timestep=_f(timestep), integrator="implicitfast", cone="elliptic", impratio="10")
     visual = _sub(root, "visual")
-    _sub(visual, "quality", shadowsize="0", offsamples="0")
+    # Coarser built-in meshes than MuJoCo's 28 x 16 slices x stacks and 4 quads per box face: on the software
+    # rasteriser most of a 224-px render is vertex work, not pixels (bench_env; table_service 15.7 -> 8.4 ms for three).
+    _sub(visual, "quality", shadowsize="0", offsamples="0", numslices="12", numstacks="6", numquads="1")
     _sub(visual, "headlight", ambient="0.4 0.4 0.4", diffuse="0.6 0.6 0.6", specular="0 0 0")
     world = _sub(root, "worldbody")
     return root, world
