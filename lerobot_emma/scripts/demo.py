@@ -848,6 +848,8 @@ class DemoConfig:
     checkpoints: int | None = None
     # learn: override the held-out human and static demonstrations (open-loop chunk errors; from 500 and 2000).
     held_out_episodes: int | None = None
+    # Override how long after its task is done the sim recorder ends a robot episode (seconds; learn: 0.5).
+    stop_after_done_s: float | None = None
     # Override the camera resolution of the recordings, converted datasets and evaluation env (default 224).
     image_size: int | None = None
     # Override the processes of the sim recorder, the converters and the resize tool (learn: 2).
@@ -888,6 +890,8 @@ class DemoConfig:
             raise ValueError(
                 "--trials, --steps, --batch_size, --episodes, --eval_episode_length and --workers must be >= 1"
             )
+        if self.stop_after_done_s is not None and self.stop_after_done_s < 0:
+            raise ValueError(f"--stop_after_done_s must be >= 0, got {self.stop_after_done_s}")
         if self.scale == LEARN:
             if min(s.checkpoints, s.validation_episodes, s.mobile_episodes, s.held_out_episodes) < 1 or (
                 s.steps % s.checkpoints
@@ -918,6 +922,7 @@ class DemoConfig:
             "validation_episodes": self.validation_trials,
             "checkpoints": self.checkpoints,
             "held_out_episodes": self.held_out_episodes,
+            "stop_after_done_s": self.stop_after_done_s,
             "workers": self.workers,
             "image_size": self.image_size,
             "variants": None if self.variants is None else tuple(self.variants),

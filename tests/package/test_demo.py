@@ -294,6 +294,7 @@ def test_learn_protocol_code_path_at_tiny_size(
         (["--scale=learn", "--steps=10", "--checkpoints=3"], "a multiple of --checkpoints"),
         (["--scale=learn", "--variants=[emma,mobile_aloha]"], r"--variants must be a non-empty subset of \['emma', 'c"),
         (["--scale=full", "--variants=[no_phase]"], r"\(with emma, but for learn\), got \['no_phase'\]"),
+        (["--scale=learn", "--stop_after_done_s=-1"], "--stop_after_done_s must be >= 0, got -1.0"),
     ],
 )
 def test_bad_options_are_one_line_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, argv, message) -> None:
@@ -301,6 +302,16 @@ def test_bad_options_are_one_line_errors(tmp_path: Path, monkeypatch: pytest.Mon
     with pytest.raises(SystemExit, match=message):
         demo.cli()
     assert not (tmp_path / "demo").exists()
+
+
+def test_stop_after_done_option_reaches_the_sim_recorder(tmp_path: Path) -> None:
+    assert demo.DemoConfig(scale="learn").resolved_scale().stop_after_done_s == 0.5
+    scale = demo.DemoConfig(scale="learn", stop_after_done_s=2.0).resolved_scale()
+    pipe = demo.Pipeline(tmp_path, demo.LEARN, scale, "cpu")
+    recorded: list[list[str]] = []
+    pipe.run = lambda title, cmd, done: recorded.append(cmd)
+    pipe.record_sim("static", 3, 20.0, seed=1000)
+    assert "--stop_after_done_s=2.0" in recorded[0]
 
 
 def test_variants_option_narrows_the_scales_configurations() -> None:
