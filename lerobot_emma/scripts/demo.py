@@ -834,6 +834,8 @@ class DemoConfig:
     batch_size: int | None = None
     # Override every demonstration count (human, static and mobile robot episodes).
     episodes: int | None = None
+    # Override the simulated-person recordings (after --episodes; learn: seeds from 0, below the held-out 500).
+    human_episodes: int | None = None
     # Override the static robot episodes (after --episodes).
     static_episodes: int | None = None
     # Override the control steps per evaluation trial.
@@ -916,6 +918,7 @@ class DemoConfig:
             "eval_episodes": self.trials,
             "steps": self.steps,
             "batch_size": self.batch_size,
+            "human_episodes": self.human_episodes,
             "robot_episodes": self.static_episodes,
             "mobile_episode_s": self.mobile_episode_seconds,
             "eval_episode_length": self.eval_episode_length,

@@ -291,6 +291,7 @@ def test_learn_protocol_code_path_at_tiny_size(
         (["--batch_size=0"], ">= 1"),
         (["--scale=learn", "--validation_trials=11"], "at most 10 validation seeds"),
         (["--scale=learn", "--episodes=1001"], r"human seeds \[0, 1001\) overlap static seeds"),
+        (["--scale=learn", "--human_episodes=501"], r"human seeds \[0, 501\) overlap held_out_human seeds"),
         (["--scale=learn", "--steps=10", "--checkpoints=3"], "a multiple of --checkpoints"),
         (["--scale=learn", "--variants=[emma,mobile_aloha]"], r"--variants must be a non-empty subset of \['emma', 'c"),
         (["--scale=full", "--variants=[no_phase]"], r"\(with emma, but for learn\), got \['no_phase'\]"),
@@ -312,6 +313,17 @@ def test_stop_after_done_option_reaches_the_sim_recorder(tmp_path: Path) -> None
     pipe.run = lambda title, cmd, done: recorded.append(cmd)
     pipe.record_sim("static", 3, 20.0, seed=1000)
     assert "--stop_after_done_s=2.0" in recorded[0]
+
+
+def test_human_episodes_option_sets_the_recordings_after_episodes(tmp_path: Path) -> None:
+    scale = demo.DemoConfig(scale="learn", episodes=3, human_episodes=160).resolved_scale()
+    assert (scale.human_episodes, scale.robot_episodes) == (160, 3)
+    assert demo.learn_seeds(scale).human == range(0, 160)
+    pipe = demo.Pipeline(tmp_path, demo.LEARN, scale, "cpu")
+    recorded: list[list[str]] = []
+    pipe.run = lambda title, cmd, done: recorded.append(cmd)
+    pipe.record_human()
+    assert "--episodes=160" in recorded[0]
 
 
 def test_variants_option_narrows_the_scales_configurations() -> None:
