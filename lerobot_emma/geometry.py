@@ -148,6 +148,23 @@ def unicycle_step(pose: np.ndarray, v: np.ndarray | float, omega: np.ndarray | f
     )
 
 
+def arc_velocities(poses: np.ndarray, dt: float) -> np.ndarray:
+    """(N, 2) unicycle velocities (v, omega) that drive each SE(2) pose of ``poses`` (N, 3) to the next one along
+    a constant-curvature arc in ``dt`` seconds: the inverse of exact arc integration (a base's odometry read back
+    as the velocity it moved with). The last frame, which has no next pose, repeats the one before it.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) < 2:
+        raise ValueError(f"arc_velocities needs (N >= 2, 3) poses, got shape {poses.shape}")
+    step = np.diff(poses, axis=0)
+    turn = wrap_angle(step[:, 2])
+    mid = poses[:-1, 2] + turn / 2  # an arc's chord points along its mean heading
+    chord = step[:, 0] * np.cos(mid) + step[:, 1] * np.sin(mid)
+    arc = chord / np.sinc(turn / (2 * np.pi))  # chord = arc * sin(turn / 2) / (turn / 2)
+    velocities = np.stack([arc, turn], axis=1) / dt
+    return np.vstack([velocities, velocities[-1:]])
+
+
 def integrate_unicycle(start: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
     """Poses (K, 3) reached from ``start`` by commands v[k], omega[k] applied for k = 0..K-2 (explicit Euler).
 

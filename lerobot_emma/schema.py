@@ -93,7 +93,7 @@ ACTION_GROUPS: dict[str, tuple[str, ...]] = {
     "joints": tuple(f"joint.{j}" for j in JOINT_NAMES),  # joint targets (robot)
     "ee_world": tuple(f"ee_world.{n}" for n in EE_NAMES),  # palm / gripper xyz in the world
     "base_pose": tuple(f"base.{n}" for n in BASE_POSE_NAMES),  # base pose in the world
-    "base_command": ("base.v", "base.omega"),  # the command applied at this frame (m/s, rad/s)
+    "base_command": ("base.v", "base.omega"),  # base velocity over this frame (m/s, rad/s): commanded or measured
     "phase": ("phase",),  # 0 manipulation, 1 navigation
     "valid": ("valid.joints", "valid.ee_left", "valid.ee_right", "valid.base", "valid.phase"),
 }

@@ -13,9 +13,10 @@ rig's hand-eye extrinsics, camera pose and waypoint history from the base odomet
 from the base velocities (explicit Euler, :func:`lerobot_emma.geometry.integrate_unicycle`) when present.
 
 Actions (world frame, :mod:`lerobot_emma.schema`): joint targets, gripper xyz in the world (FK of the observed
-joints, like the human rows' observed palms), and for mobile episodes the base pose, base command and the
-phase label (Alg. 1 on camera and gripper tracks). Static episodes keep navigation and phase as filler zeros
-with their flags 0: masked, never learned as "stand still".
+joints, like the human rows' observed palms), and for mobile episodes the base pose, base command (or the velocity
+read back from the odometry, ``base_velocity="odometry"``) and the phase label (Alg. 1 on camera and gripper
+tracks). Static episodes keep navigation and phase as filler zeros with their flags 0: masked, never learned as
+"stand still".
 
 Units: joints in radians, grippers a normalized opening. ALOHA HDF5 grippers are already normalized
 (``gripper_unit='normalized'``); ``joint_rad`` / ``finger_m`` convert servo angles / finger positions with the
@@ -40,7 +41,7 @@ from lerobot_emma.datasets.episode import Episode, action_rows, check_frame_rate
 from lerobot_emma.datasets.outcomes import OUTCOMES_FILE, read_outcomes
 from lerobot_emma.embodiment import viperx
 from lerobot_emma.embodiment.rig import RigGeometry, grippers_in_base, world_T_base
-from lerobot_emma.geometry import integrate_unicycle, transform_points
+from lerobot_emma.geometry import arc_velocities, integrate_unicycle, transform_points
 from lerobot_emma.outputs import lerobot_dataset_info
 from lerobot_emma.phase import PhaseConfig, identify_phases
 from lerobot_emma.robot_command import COMMAND_LOWER, COMMAND_UPPER, LIMIT_MARGIN, beyond_limits
@@ -50,6 +51,7 @@ logger = logging.getLogger(__name__)
 
 GRIPPER_UNITS = ("normalized", "joint_rad", "finger_m", "range_0_100")
 JOINT_UNITS = ("rad", "deg")
+BASE_VELOCITIES = ("command", "odometry")
 CAMERA_KEYS = {"cam_high": schema.OBS_IMAGE_EGO, "cam_left_wrist": schema.OBS_IMAGE_WRIST_LEFT,
                "cam_right_wrist": schema.OBS_IMAGE_WRIST_RIGHT}  # fmt: skip
 
@@ -79,6 +81,11 @@ class RobotConvertConfig:
     # (``done_frame`` in the recording's episode outcomes), navigation after it, where the mobile task moves on
     # (handover_wine's pick segment is followed by the walk to the person). False keeps their phase masked.
     static_phase_from_outcomes: bool = False
+    # The base velocity a mobile episode stores as its navigation action (``base.v``, ``base.omega``): "command",
+    # what the operator or expert commanded; "odometry", what the base did, read back from the recorded odometry
+    # poses (:func:`lerobot_emma.geometry.arc_velocities`): the Mobile ALOHA baseline's base action. LeRobot
+    # recordings only: an ALOHA HDF5 episode has no odometry poses, its ``/base_action`` is taken as recorded.
+    base_velocity: str = "command"
 
     def __post_init__(self) -> None:
         if self.trim_idle_tail_s is not None and not self.trim_idle_tail_s >= 0:
@@ -91,6 +98,8 @@ class RobotConvertConfig:
             raise ValueError(f"crop must be 'center' or 'none', got {self.crop!r}")
         if self.mobile not in ("auto", "yes", "no"):
             raise ValueError(f"mobile must be 'auto', 'yes' or 'no', got {self.mobile!r}")
+        if self.base_velocity not in BASE_VELOCITIES:
+            raise ValueError(f"base_velocity must be one of {BASE_VELOCITIES}, got {self.base_velocity!r}")
 
     @property
     def image_shape(self) -> tuple[int, int, int]:
@@ -230,6 +239,11 @@ def robot_arrays(
 def build_aloha_episode(path: str | Path, config: RobotConvertConfig | None = None) -> Episode:
     """Convert one act-plus-plus HDF5 episode into a schema :class:`Episode` (images stream lazily)."""
     config = config or RobotConvertConfig()
+    if config.base_velocity != "command":
+        raise ValueError(
+            f"{path}: --convert.base_velocity={config.base_velocity} reads the base velocity from odometry poses, and "
+            "an ALOHA HDF5 episode has none (its /base_action is taken as recorded: --convert.base_velocity=command)"
+        )
     episode = read_aloha_episode(path)
     source_fps = config.source_fps or ALOHA_FPS
     check_frame_rate(str(episode.path), source_fps, config.fps, config.resample)
@@ -376,6 +390,11 @@ def build_lerobot_episode(
     check_ranges(source, "action", targets, base_cmd)
     has_motion = np.abs(base_cmd).max() > 1e-6 or np.ptp(base, axis=0).max() > 1e-4
     mobile = bool(config.mobile == "yes" or (config.mobile == "auto" and has_motion))
+    if mobile and config.base_velocity == "odometry":
+        if len(base) < 2:
+            raise ValueError(f"{source}: --convert.base_velocity=odometry needs at least 2 frames of odometry")
+        base_cmd = arc_velocities(base, 1.0 / src_fps)
+        check_ranges(source, "observation.state's odometry (read back as base velocities)", targets, base_cmd)
     static_phase = None
     if config.static_phase_from_outcomes and not mobile:
         static_phase = (np.arange(len(state)) >= _done_frame(root, episode_index)).astype(np.float64)[idx]

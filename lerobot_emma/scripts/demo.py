@@ -85,6 +85,8 @@ REAL_SAMPLE = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "
 TASK = "handover_wine"
 TASK_TEXT = "Pick up the wine glass and hand it to the person"
 BIN = Path(sys.executable).parent
+# The Mobile ALOHA baseline's training flags: no phase modulation, the measured base velocity as its navigation action.
+MOBILE_ALOHA_FLAGS = ("--policy.use_phase_modulation=false", "--policy.navigation_target=velocity")
 
 
 @dataclass(frozen=True)
@@ -309,19 +311,26 @@ class Pipeline:
         return out
 
     def convert_robot(
-        self, raw: Path, episode_indices: list[int] | None = None, static_phase_from_outcomes: bool = False
+        self,
+        raw: Path,
+        episode_indices: list[int] | None = None,
+        static_phase_from_outcomes: bool = False,
+        base_velocity: str = "command",
     ) -> Path:
         """Convert the recorded episodes of ``raw`` (only ``episode_indices``, when given); a sim recording's static
-        episodes may take phase labels from its outcomes (``--convert.static_phase_from_outcomes``)."""
-        out = self.work / raw.name.removeprefix("raw_")
+        episodes may take phase labels from its outcomes (``--convert.static_phase_from_outcomes``), the base
+        velocity comes from the command or the odometry (``--convert.base_velocity``)."""
+        out = self.work / (raw.name.removeprefix("raw_") + ("" if base_velocity == "command" else f"_{base_velocity}"))
         cmd = [str(BIN / "lerobot-emma-convert-robot"), f"--lerobot_root={raw}"]
         cmd += [f"--lerobot_repo_id=local/emma_sim_{raw.name.removeprefix('raw_robot_')}"]
         cmd += [f"--output={out}", f"--repo_id=local/emma_{out.name}", f"--convert.task={TASK_TEXT}"]
         cmd += self.image_flags()
         if static_phase_from_outcomes:
             cmd.append("--convert.static_phase_from_outcomes=true")
+        if base_velocity != "command":
+            cmd.append(f"--convert.base_velocity={base_velocity}")
         cmd += [f"--num_workers={self.workers}"]
-        title = f"convert {raw.name.removeprefix('raw_')} episodes"
+        title = f"convert {out.name} episodes"
         if episode_indices is not None:
             cmd.append(f"--episode_indices=[{','.join(map(str, episode_indices))}]")
             title += f" ({len(episode_indices)} successful)"
@@ -603,8 +612,11 @@ def run_pipeline(out: Path, scale_name: str, scale: Scale, device: str) -> Path:
         merged = pipe.merge("cotrain_no_retarget", [pipe.convert_human(raw_human, retarget=False), static])
         evals["no_retarget"] = pipe.evaluate("no_retarget", pipe.train("no_retarget", merged))
     if "mobile_aloha" in scale.variants:
+        # Mobile ALOHA (paper Sec. V): the static demonstrations every variant shares plus mobile teleoperation, its
+        # base action the velocity the robot measured (odometry, not the command), no phase modulation.
         raw_mobile = pipe.record_robot("mobile", scale.mobile_episodes, scale.mobile_episode_s, seed=10_000)
-        baseline = pipe.train("mobile_aloha", pipe.convert_robot(raw_mobile), ("--policy.use_phase_modulation=false",))
+        mobile = pipe.convert_robot(raw_mobile, base_velocity="odometry")
+        baseline = pipe.train("mobile_aloha", pipe.merge("static_mobile", [static, mobile]), MOBILE_ALOHA_FLAGS)
         evals["mobile_aloha"] = pipe.evaluate("mobile_aloha", baseline)
 
     real = pipe.retarget_real_sample()

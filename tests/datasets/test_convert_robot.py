@@ -154,6 +154,16 @@ def test_gripper_and_joint_units() -> None:
     assert fit_image(wide, (16, 16, 3)).min() == 255  # the centre crop removes the black side bands
 
 
+# The mobile episode's base: commanded (0.3 m/s, 0.1 rad/s), its odometry an exact arc at (0.25 m/s, 0.5 rad/s), as a
+# base that does not follow its command would record.
+COMMANDED, MEASURED = (0.3, 0.1), (0.25, 0.5)
+
+
+def _arc(t: np.ndarray, v: float, omega: float) -> np.ndarray:
+    """(N, 3) poses of a unicycle at constant (v, omega) from the origin, integrated exactly."""
+    return np.stack([v / omega * np.sin(omega * t), v / omega * (1 - np.cos(omega * t)), omega * t], axis=1)
+
+
 def _recorded_emma_sim(root: Path, n: int = 20) -> Path:
     """A dataset in the layout lerobot-record writes for --robot.type=emma_sim: a mobile then a static episode."""
     from lerobot.utils.feature_utils import hw_to_dataset_features
@@ -172,10 +182,10 @@ def _recorded_emma_sim(root: Path, n: int = 20) -> Path:
             q = np.zeros(14)
             q[[1, 8]] = -0.3 + 0.1 * np.sin(t[i])
             q[[6, 13]] = 0.5
-            base = np.array([0.3 * t[i], 0.0, 0.1 * t[i]]) if mobile else np.zeros(3)
+            base = _arc(t[i : i + 1], *MEASURED)[0] if mobile else np.zeros(3)
             obs = builder(q, base)
             frame = {"observation.state": np.array(list(flatten_observation(obs).values()), dtype=np.float32)}
-            frame["action"] = np.concatenate([q, [0.3, 0.1] if mobile else [0.0, 0.0]]).astype(np.float32)
+            frame["action"] = np.concatenate([q, COMMANDED if mobile else [0.0, 0.0]]).astype(np.float32)
             for k, name in enumerate(("ego", "wrist_left", "wrist_right")):
                 frame[f"observation.images.{name}"] = np.roll(testing.pattern_frame(i, 32, 32), 3 * k, axis=0)
             frame["task"] = task
@@ -199,7 +209,7 @@ def test_lerobot_recorded_emma_sim_dataset(tmp_path: Path) -> None:
                 schema.OBS_BASE_POSE):  # fmt: skip
         np.testing.assert_allclose(episode.arrays[key], recorded[key], atol=1e-5)
     acts = episode.arrays[schema.ACTION]
-    np.testing.assert_allclose(acts[:, schema.ACTION_SLICES["base_command"]], np.tile([0.3, 0.1], (20, 1)), atol=1e-6)
+    np.testing.assert_allclose(acts[:, schema.ACTION_SLICES["base_command"]], np.tile(COMMANDED, (20, 1)), atol=1e-6)
     assert np.all(acts[:, schema.ACTION_SLICES["valid"]] == 1)
     frames = list(episode.images())
     assert len(frames) == 20 and frames[3][schema.OBS_IMAGE_EGO].shape == (32, 32, 3)
@@ -212,6 +222,28 @@ def test_lerobot_recorded_emma_sim_dataset(tmp_path: Path) -> None:
         np.abs(list(static.images())[0][schema.OBS_IMAGE_EGO].astype(float) - testing.pattern_frame(0, 32, 32)).mean()
         < 20
     )
+
+
+def test_odometry_base_velocity_is_what_the_base_did(tmp_path: Path) -> None:
+    """``base_velocity=odometry``: the navigation action is the velocity of the recorded odometry arc, not the
+    command; the base poses are the odometry either way; an HDF5 episode, without odometry, is refused."""
+    root = _recorded_emma_sim(tmp_path / "rec")
+    small = {"image_height": 32, "image_width": 32}
+    by_odometry = build_lerobot_episode(root, 0, RobotConvertConfig(**small, base_velocity="odometry")).arrays
+    by_command = build_lerobot_episode(root, 0, RobotConvertConfig(**small)).arrays
+    velocity = by_odometry[schema.ACTION][:, schema.ACTION_SLICES["base_command"]]
+    np.testing.assert_allclose(velocity, np.tile(MEASURED, (20, 1)), atol=1e-4)  # odometry stored as float32
+    for key in (schema.OBS_BASE_POSE, schema.OBS_WAYPOINTS):
+        np.testing.assert_array_equal(by_odometry[key], by_command[key])
+    pose = schema.ACTION_SLICES["base_pose"]
+    np.testing.assert_array_equal(by_odometry[schema.ACTION][:, pose], by_command[schema.ACTION][:, pose])
+    static = build_lerobot_episode(root, 1, RobotConvertConfig(**small, base_velocity="odometry")).arrays
+    assert not static[schema.ACTION][:, schema.ACTION_SLICES["base_command"]].any()  # static: navigation masked
+    hdf5 = testing.write_aloha_hdf5(tmp_path / "episode_0.hdf5", n=20, compressed=False, mobile=True)
+    with pytest.raises(ValueError, match=r"episode_0.hdf5: --convert.base_velocity=odometry .* has none"):
+        build_aloha_episode(hdf5, RobotConvertConfig(**small, base_velocity="odometry"))
+    with pytest.raises(ValueError, match="base_velocity must be one of"):
+        RobotConvertConfig(base_velocity="wheels")
 
 
 def test_static_phase_labels_from_the_recordings_outcomes(tmp_path: Path) -> None:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from lerobot_emma.geometry import (
+    arc_velocities,
     ground_project,
     integrate_unicycle,
     interpolate_poses,
@@ -446,3 +447,29 @@ def test_interpolate_poses_rejects_extrapolation_and_bad_times() -> None:
         interpolate_poses(np.array([0.0, 0.0]), pos, quats, np.array([0.0]))
     with pytest.raises(ValueError):
         interpolate_poses(np.array([0.0]), pos[:1], quats[:1], np.array([0.0]))
+
+
+def test_arc_velocities_invert_exact_arc_integration() -> None:
+    """Odometry of a base driven at known (v, omega) per step, integrated along exact arcs (as the sim's base and a
+    wheel odometry do): the velocities come back, reversing and turning on the spot included."""
+    rng = np.random.default_rng(4)
+    dt = 1 / 30
+    commands = np.column_stack([rng.uniform(-1.5, 1.5, 40), rng.uniform(-1.5, 1.5, 40)])
+    commands[5] = (0.8, 0.0)  # straight
+    commands[6] = (0.0, 1.2)  # on the spot
+    poses = [np.array([1.0, -2.0, 3.0])]
+    for v, omega in commands:
+        x, y, th = poses[-1]
+        if omega:
+            step = (
+                v / omega * (np.sin(th + omega * dt) - np.sin(th)),
+                -v / omega * (np.cos(th + omega * dt) - np.cos(th)),
+            )
+        else:
+            step = (v * dt * np.cos(th), v * dt * np.sin(th))
+        poses.append(np.array([x + step[0], y + step[1], th + omega * dt]))
+    velocities = arc_velocities(np.stack(poses), dt)
+    np.testing.assert_allclose(velocities[:-1], commands, atol=1e-9)
+    np.testing.assert_array_equal(velocities[-1], velocities[-2])
+    with pytest.raises(ValueError, match=r"needs \(N >= 2, 3\) poses"):
+        arc_velocities(np.zeros((1, 3)), dt)

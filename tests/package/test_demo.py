@@ -18,6 +18,7 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_emma import schema
+from lerobot_emma.geometry import arc_velocities
 from lerobot_emma.learn_protocol import INFERENCE_CANDIDATES, CheckpointScore, choose_checkpoint
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
 from lerobot_emma.policies.emma.modeling_emma import EmmaPolicy
@@ -152,11 +153,24 @@ def test_full_protocol_code_path_at_one_trial(tmp_path: Path, monkeypatch: pytes
     # EMMA against the baseline: the ablations' stages are the converter's --convert.retarget=false
     # (tests/datasets/test_convert_human.py) and an evaluation without phase modulation (the learn test's control).
     out, variants = tmp_path / "demo", ("emma", "mobile_aloha")
-    run_demo(monkeypatch, f"--out={out}", "--scale=full", *TINY, f"--variants=[{','.join(variants)}]")
+    flags = (*TINY, "--mobile_episode_seconds=10")  # the mobile expert moves its base after its pick
+    run_demo(monkeypatch, f"--out={out}", "--scale=full", *flags, f"--variants=[{','.join(variants)}]")
     report = _check_report(out, variants)
     assert "Two-proportion z-tests" in report
     work = out / "work_full"
-    assert _embodiments(work / "robot_mobile", "local/emma_robot_mobile") == {schema.Embodiment.ROBOT}
+    # The baseline trains on the static demonstrations and the mobile ones, its base action the odometry's velocity.
+    table = LeRobotDataset("local/emma_static_mobile", root=work / "static_mobile").hf_dataset.with_format("numpy")
+    action, episode = np.stack(table[schema.ACTION]), np.asarray(table["episode_index"])
+    pose = np.stack(table[schema.OBS_BASE_POSE]).astype(np.float64)
+    mobile = action[:, schema.ACTION_NAMES.index("valid.base")] == 1
+    assert mobile.any() and not mobile.all()
+    for index in np.unique(episode[mobile]):
+        rows = episode == index
+        velocity = action[rows][:, schema.ACTION_SLICES["base_command"]]
+        np.testing.assert_allclose(velocity, arc_velocities(pose[rows], 1 / schema.FPS), atol=1e-4)
+        assert np.abs(velocity).max() > 0.5  # it moved (seed 10000 turns toward the person within 10 s)
+    baseline = EmmaPolicy.from_pretrained(work / "train_mobile_aloha" / "checkpoints" / "last" / "pretrained_model")
+    assert (baseline.config.navigation_target, baseline.config.use_phase_modulation) == ("velocity", False)
     assert not (work / "eval_no_phase").exists() and not (work / "train_no_retarget").exists()
     for variant in variants:
         assert json.loads((work / f"eval_{variant}" / "eval_info.json").read_text())["overall"]["n_episodes"] == 1

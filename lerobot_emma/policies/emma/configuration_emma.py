@@ -5,19 +5,19 @@ tokens by cross-attention from learnable latent tokens -- a shared ego-image ste
 image stems (robot only), one proprioception stem per embodiment and a waypoint-history stem -- a *trunk*
 of pre-norm self-attention blocks over ``chunk_size`` learnable action tokens prepended to the stem tokens,
 and four shallow MLP *heads* on the action tokens: robot joints (K x 14), human end effectors (K x 6), base
-navigation (K x 3 future base poses) and task phase (K logits). Head sizes come from the schema, not from
-``output_features`` (``lerobot-eval`` resets those to the env's 16-D command).
+navigation (K x 3 future base poses, or K x 2 base velocities) and task phase (K logits). Head sizes come from
+the schema, not from ``output_features`` (``lerobot-eval`` resets those to the env's 16-D command).
 
 Normalization is EMMA's own per-source z-score (``processor_emma``), so ``normalization_mapping`` is
 IDENTITY for every feature type: LeRobot's pooled dataset statistics would mix the two sources and the
 filler of absent modalities. Images are scaled with fixed ImageNet statistics inside the model.
 
-Mobile-ALOHA-style baseline (paper Sec. V): the same architecture trained on mobile robot teleoperation data
-only, navigation learned from the robot's own odometry (its ``valid.base`` frames train the navigation head)
-and no phase modulation::
+Mobile-ALOHA-style baseline (paper Sec. V): the same architecture trained on robot teleoperation data only, its
+base action the velocity (v, omega) the robot measured (converted with ``--convert.base_velocity=odometry``; its
+``valid.base`` frames train the navigation head) and no phase modulation::
 
-    lerobot-train --policy.type=emma --policy.use_phase_modulation=false \\
-        --dataset.repo_id=<mobile robot teleop dataset> ...
+    lerobot-train --policy.type=emma --policy.use_phase_modulation=false --policy.navigation_target=velocity \\
+        --dataset.repo_id=<static + mobile robot teleop dataset> ...
 
 The paper's "w/o phase identification" ablation is ``--policy.use_phase_modulation=false`` on EMMA's data; its
 "separate navigation and manipulation models" ablation is ``--policy.type=emma_separate`` (:class:`EmmaSeparateConfig`).
@@ -35,6 +35,8 @@ from lerobot.optim import AdamWConfig, CosineDecayWithWarmupSchedulerConfig
 from lerobot_emma import schema
 from lerobot_emma.embodiment.base import MAX_ANGULAR_VELOCITY, MAX_LINEAR_VELOCITY
 from lerobot_emma.phase_control import PHASE_SWITCHES
+
+from .targets import NAV_TARGET_SLICES
 
 # What the human-trained navigation and phase heads read (``EmmaConfig.transfer_inputs``).
 TRANSFER_INPUTS = ("all", "shared")
@@ -124,6 +126,10 @@ class EmmaConfig(PreTrainedConfig):
             oldest) of every chunk's command for this step; None executes chunks as planned. Needs
             ``n_action_steps=1``.
         fps: control rate; converts consecutive predicted base poses into (v, omega) commands.
+        navigation_target: what the navigation head regresses: ``poses``, the chunk's future base poses in the base
+            frame at t (EMMA: a human's retargeted path is a pose track), or ``velocity``, the base velocity (v,
+            omega) of each step (the Mobile ALOHA baseline's base action: the robot's measured velocity). Both
+            execute as the same (v, omega) commands; ``transfer_ego_yaw_rad`` turns pose targets, so needs ``poses``.
         vision_backbone: torchvision ResNet name for the image stems, or ``convnet`` (a light strided-conv
             stem for CPU training, see ``modeling_emma.ConvNetBackbone``).
         pretrained_backbone_weights: path of a local torchvision state-dict file, or None (random init,
@@ -194,6 +200,7 @@ class EmmaConfig(PreTrainedConfig):
     temporal_ensemble_coeff: float | None = None
     fps: int = schema.FPS
     waypoint_history: int = schema.WAYPOINT_HISTORY
+    navigation_target: str = "poses"
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -293,6 +300,14 @@ class EmmaConfig(PreTrainedConfig):
             raise ValueError(
                 "transfer_ego_crop, transfer_ego_shift and transfer_ego_yaw_rad change the navigation and phase pass: "
                 "they need transfer_inputs=shared"
+            )
+        if self.navigation_target not in NAV_TARGET_SLICES:
+            raise ValueError(
+                f"navigation_target must be one of {tuple(NAV_TARGET_SLICES)}, got {self.navigation_target!r}"
+            )
+        if self.navigation_target != "poses" and self.transfer_ego_yaw_rad:
+            raise ValueError(
+                "transfer_ego_yaw_rad re-expresses pose targets in a turned frame: it needs navigation_target=poses"
             )
         if self.phase_switch not in PHASE_SWITCHES:
             raise ValueError(f"phase_switch must be one of {PHASE_SWITCHES}, got {self.phase_switch!r}")

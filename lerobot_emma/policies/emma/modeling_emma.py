@@ -20,7 +20,8 @@ Co-training loss per head, masked per sample and step: joints (L1, robot samples
 samples), navigation (L1, samples with valid base targets: human, mobile robot), phase (BCE, valid phase).
 
 Inference decodes, per sample, with its source statistics (the preprocessor provides them): P(navigation)
-from the phase head, ``phase_control.modulate_navigation`` on the base pose chunk and
+from the phase head, ``phase_control.modulate_navigation`` on the base pose chunk (a velocity chunk,
+``navigation_target=velocity``, integrated into poses first) and
 ``phase_control.arm_hold_mask`` on the joints (``use_phase_modulation``), then (v, omega) from consecutive
 base poses, clamped to the limits, giving the 16-D ``schema.ROBOT_COMMAND_NAMES`` command chunk. ``select_action``
 executes ``n_action_steps`` of each chunk or, with ``temporal_ensemble_coeff``, re-plans every step and executes
@@ -53,7 +54,15 @@ from lerobot_emma.phase_control import arm_hold_mask, arms_moving, chunk_at_rest
 
 from .configuration_emma import EmmaConfig, EmmaSeparateConfig
 from .processor_emma import DECODE_MEAN, DECODE_STD, RAW_STATE, WAYPOINT_MEAN, WAYPOINT_STD, clamp_robot_command
-from .targets import FLAG_PHASE, HEAD_SLICES, embodiment_index, head_masks, observation_dim_masks, wrap_angle_torch
+from .targets import (
+    FLAG_PHASE,
+    NAV_TARGET_SLICES,
+    embodiment_index,
+    head_masks,
+    head_slices,
+    observation_dim_masks,
+    wrap_angle_torch,
+)
 
 logger = logging.getLogger(__name__)
 _S = schema.ACTION_SLICES
@@ -206,7 +215,7 @@ def turn_nav_targets(targets: Tensor, mean: Tensor, std: Tensor, yaw: Tensor) ->
     """The normalized model chunk ``targets`` (B, K, A) with its base poses re-expressed in the frame at t turned
     left by ``yaw`` (B,); ``mean`` and ``std`` (B, A) are the statistics it was normalized with."""
     b, k, _ = targets.shape
-    cut = HEAD_SLICES["nav"]
+    cut = NAV_TARGET_SLICES["poses"]
     offset = torch.zeros(b, 3, device=targets.device, dtype=targets.dtype)
     offset[:, 2] = yaw
     poses = targets[..., cut].reshape(b, -1)
@@ -214,6 +223,21 @@ def turn_nav_targets(targets: Tensor, mean: Tensor, std: Tensor, yaw: Tensor) ->
     out = targets.clone()
     out[..., cut] = turned.reshape(b, k, -1)
     return out
+
+
+def navigation_poses(nav: Tensor, mean: Tensor, std: Tensor, navigation_target: str, fps: float) -> Tensor:
+    """(B, K, 3) future base poses in the base frame at t from the navigation head's normalized output (B, K, 3 or
+    2) and the samples' statistics ``mean``, ``std`` (B, A): poses as they are; velocities (v, omega) integrated
+    from the origin, step k driving pose k-1 to pose k (explicit Euler: :func:`decode_commands` gives them back)."""
+    cut = NAV_TARGET_SLICES[navigation_target]
+    metric = nav * std[:, None, cut] + mean[:, None, cut]
+    if navigation_target == "poses":
+        return metric
+    step, turn = metric[..., 0] / fps, metric[..., 1] / fps
+    heading = torch.cumsum(turn, dim=1)
+    before = heading - turn  # the heading each step starts from
+    x, y = torch.cumsum(step * torch.cos(before), dim=1), torch.cumsum(step * torch.sin(before), dim=1)
+    return torch.stack([x, y, heading], dim=-1)
 
 
 def mlp_head(dim: int, hidden: int, out: int) -> nn.Sequential:
@@ -263,7 +287,8 @@ class EmmaModel(nn.Module):
         h = config.head_hidden_dim
         self.joints_head = mlp_head(d, h, n_joint)
         self.ee_head = mlp_head(d, h, n_ee)
-        self.nav_head = mlp_head(d, h, 3)
+        nav = NAV_TARGET_SLICES[config.navigation_target]
+        self.nav_head = mlp_head(d, h, nav.stop - nav.start)
         self.phase_head = mlp_head(d, h, 1)
 
     def _images(self, x: Tensor) -> Tensor:
@@ -431,14 +456,15 @@ class EmmaPolicy(PreTrainedPolicy):
         emb = embodiment_index(batch[schema.OBS_EMBODIMENT]).to(targets.device)
         if self.training and self.config.transfer_ego_yaw_rad:
             yaw = (torch.rand(emb.shape[0], device=targets.device) * 2 - 1) * self.config.transfer_ego_yaw_rad
-            navigating = targets[:, 0, HEAD_SLICES["phase"].start] * targets[:, 0, FLAG_PHASE] > 0.5
+            navigating = targets[:, 0, _S["phase"].start] * targets[:, 0, FLAG_PHASE] > 0.5
             yaw = torch.where((emb == HUMAN) & navigating, yaw, torch.zeros_like(yaw))
             pred = self.model(batch, transfer_yaw=yaw)
             targets = turn_nav_targets(targets, batch[DECODE_MEAN].float(), batch[DECODE_STD].float(), yaw)
         else:
             pred = self.head_outputs(batch)
-        masks = head_masks(targets, emb)
-        errors = {head: (pred[head] - targets[..., HEAD_SLICES[head]]).abs() for head in ("joints", "ee", "nav")}
+        masks = head_masks(targets, emb, self.config.navigation_target)
+        cuts = head_slices(self.config.navigation_target)
+        errors = {head: (pred[head] - targets[..., cuts[head]]).abs() for head in ("joints", "ee", "nav")}
         errors["phase"] = F.binary_cross_entropy_with_logits(
             pred["phase"], targets[..., _S["phase"]][..., 0], reduction="none"
         )[..., None]
@@ -489,7 +515,7 @@ class EmmaPolicy(PreTrainedPolicy):
         pred = self.head_outputs(batch)
         mean, std = batch[DECODE_MEAN].float(), batch[DECODE_STD].float()
         joints = pred["joints"] * std[:, None, _S["joints"]] + mean[:, None, _S["joints"]]
-        nav = pred["nav"] * std[:, None, _S["base_pose"]] + mean[:, None, _S["base_pose"]]
+        nav = navigation_poses(pred["nav"], mean, std, self.config.navigation_target, self.config.fps)
         p_nav = torch.sigmoid(pred["phase"]).double().cpu().numpy()
         nav = nav.double().cpu().numpy()
         if self.config.navigation_latch:

@@ -17,8 +17,9 @@ from tqdm.auto import tqdm
 
 from lerobot_emma import schema
 
-from .processor_emma import DECODE_STD
-from .targets import HEAD_SLICES, SOURCES, embodiment_index, head_masks
+from .configuration_emma import EmmaConfig
+from .processor_emma import DECODE_MEAN, DECODE_STD
+from .targets import SOURCES, embodiment_index, head_masks, head_slices
 
 _ARM = [i for i in range(len(schema.JOINT_NAMES)) if i not in schema.GRIPPER_INDICES]
 #: Reported quantities: name -> (head, dims of the head's output).
@@ -71,7 +72,7 @@ def open_loop_errors(
         with torch.inference_mode():
             batch = pre(batch)
             pred = policy.head_outputs(batch)
-        _accumulate(sums, pred, batch)
+        _accumulate(sums, pred, batch, config)
     out: dict[str, dict[str, float]] = {}
     for (source, name), (total, count) in sums.items():
         out.setdefault(source, {})[name] = total / count
@@ -79,9 +80,19 @@ def open_loop_errors(
     return out
 
 
-def _accumulate(sums: dict, pred: dict[str, torch.Tensor], batch: dict) -> None:
+def _accumulate(sums: dict, pred: dict[str, torch.Tensor], batch: dict, config: EmmaConfig) -> None:
+    """Add one batch's metric errors to ``sums``: navigation as base poses, whatever the head regresses (a velocity
+    chunk integrated as the policy executes it) against the demonstration's own future poses."""
+    from .modeling_emma import navigation_poses
+
     targets = batch[schema.ACTION].float()
-    std = batch[DECODE_STD].float()[:, None, :]  # metric |error| = normalized |error| x the source's std
+    mean, std = batch[DECODE_MEAN].float(), batch[DECODE_STD].float()
+    metric = targets * std[:, None] + mean[:, None]
+    cuts = head_slices()  # the targets' poses
+    predicted = {
+        head: pred[head].float() * std[:, None, cuts[head]] + mean[:, None, cuts[head]] for head in ("joints", "ee")
+    }
+    predicted["nav"] = navigation_poses(pred["nav"].float(), mean, std, config.navigation_target, config.fps)
     emb = embodiment_index(batch[schema.OBS_EMBODIMENT])
     masks = head_masks(targets, emb)  # the loss's masks: valid targets of the heads each source trains
     for s, source in enumerate(SOURCES):
@@ -89,8 +100,7 @@ def _accumulate(sums: dict, pred: dict[str, torch.Tensor], batch: dict) -> None:
         if not bool(rows.any()):
             continue
         for name, (head, dims) in QUANTITIES.items():
-            cut = HEAD_SLICES[head]
-            err = (pred[head].float()[rows] - targets[rows][..., cut]).abs() * std[rows][..., cut]
+            err = (predicted[head][rows] - metric[rows][..., cuts[head]]).abs()
             err, mask = err[..., dims], masks[head][rows][..., dims]
             if float(mask.sum()) > 0:
                 acc = sums.setdefault((source, name), [0.0, 0.0])
@@ -98,7 +108,7 @@ def _accumulate(sums: dict, pred: dict[str, torch.Tensor], batch: dict) -> None:
                 acc[1] += float(mask.sum())
         valid = masks["phase"][rows][..., 0]
         if float(valid.sum()) > 0:
-            label = targets[rows][..., HEAD_SLICES["phase"]][..., 0] > 0.5
+            label = targets[rows][..., cuts["phase"]][..., 0] > 0.5
             right = ((pred["phase"].float()[rows] > 0.0) == label).float()
             acc = sums.setdefault((source, "phase_accuracy"), [0.0, 0.0])
             acc[0] += float((right * valid).sum())

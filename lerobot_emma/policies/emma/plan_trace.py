@@ -22,10 +22,9 @@ from torch import Tensor
 
 from lerobot_emma import schema
 
-from .modeling_emma import EmmaPolicy
+from .modeling_emma import EmmaPolicy, navigation_poses
 from .processor_emma import DECODE_MEAN, DECODE_STD, WAYPOINT_MEAN, WAYPOINT_STD
 
-_POSE = schema.ACTION_SLICES["base_pose"]
 TRACE_STEPS = (0, 9, 19)  # chunk steps reported (0-based)
 
 
@@ -33,7 +32,7 @@ def trace_row(policy: EmmaPolicy, batch: dict[str, Tensor], pred: dict[str, Tens
     """What one re-plan of sample 0 saw and decided (see the module docstring): its preprocessed ``batch``, the heads'
     raw outputs ``pred`` and the (B, K, 16) command chunk."""
     mean, std = batch[DECODE_MEAN].float(), batch[DECODE_STD].float()
-    nav = pred["nav"].float() * std[:, None, _POSE] + mean[:, None, _POSE]
+    nav = navigation_poses(pred["nav"].float(), mean, std, policy.config.navigation_target, policy.config.fps)
     waypoints = batch[schema.OBS_WAYPOINTS].float() * batch[WAYPOINT_STD] + batch[WAYPOINT_MEAN]
     executed = commands[0, : policy.config.n_action_steps, 14:].float().mean(dim=0)
     steps = [k for k in TRACE_STEPS if k < policy.config.chunk_size]

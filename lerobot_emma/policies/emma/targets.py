@@ -136,25 +136,35 @@ def action_dim_mask(targets: Tensor) -> Tensor:
     return targets[..., list(QUANTITY_FLAGS)]
 
 
-#: Each prediction head's dims of the model chunk.
-HEAD_SLICES: dict[str, slice] = {
-    "joints": _S["joints"],
-    "ee": _S["ee_world"],
-    "nav": _S["base_pose"],
-    "phase": _S["phase"],
-}
+#: What the navigation head regresses (``EmmaConfig.navigation_target``): the chunk's future base poses in the base
+#: frame at t (EMMA), or the base velocities (v, omega) applied at each step (the Mobile ALOHA baseline's action).
+NAV_TARGET_SLICES: dict[str, slice] = {"poses": _S["base_pose"], "velocity": _S["base_command"]}
+
+
+def head_slices(navigation_target: str = "poses") -> dict[str, slice]:
+    """Each prediction head's dims of the model chunk."""
+    if navigation_target not in NAV_TARGET_SLICES:
+        raise ValueError(f"navigation_target must be one of {tuple(NAV_TARGET_SLICES)}, got {navigation_target!r}")
+    return {
+        "joints": _S["joints"],
+        "ee": _S["ee_world"],
+        "nav": NAV_TARGET_SLICES[navigation_target],
+        "phase": _S["phase"],
+    }
+
+
 #: Heads supervised by one embodiment only (joint targets are the robot's, hand targets the human's); the other
 #: heads by every sample with a valid target.
 HEAD_EMBODIMENT: dict[str, int] = {"joints": int(schema.Embodiment.ROBOT), "ee": int(schema.Embodiment.HUMAN)}
 
 
-def head_masks(targets: Tensor, embodiment: Tensor) -> dict[str, Tensor]:
+def head_masks(targets: Tensor, embodiment: Tensor, navigation_target: str = "poses") -> dict[str, Tensor]:
     """(B, K, head dims) 1 where a head is supervised: its target is valid and the sample's embodiment trains it.
 
     ``embodiment`` is :func:`embodiment_index` (B,). The loss and the open-loop errors use these same masks.
     """
     dims = action_dim_mask(targets)
-    masks = {head: dims[..., s] for head, s in HEAD_SLICES.items() if head != "phase"}
+    masks = {head: dims[..., s] for head, s in head_slices(navigation_target).items() if head != "phase"}
     masks["phase"] = targets[..., FLAG_PHASE : FLAG_PHASE + 1]
     for head, source in HEAD_EMBODIMENT.items():
         masks[head] = masks[head] * (embodiment == source).to(targets.dtype)[:, None, None]
