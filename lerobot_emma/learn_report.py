@@ -78,7 +78,7 @@ class LearnRun:
     fps: int
     scale: dict
     seeds: SeedPlan
-    demonstrations: dict[str, dict]  # source -> recorded, kept, failed seeds with reasons
+    demonstrations: dict[str, dict]  # source -> recorded, kept, minutes kept, failed seeds with reasons
     variants: list[VariantResult]
     timings: dict[str, float]  # stage title -> seconds
     concurrent_variants: bool = False  # variants trained and evaluated at the same time (their stages overlap)
@@ -431,12 +431,13 @@ def render_note(summary: Mapping, results_dir: Path) -> list[str]:
         "S..S+n-1. Only the demonstrations the scripted expert completed are kept (standard practice for imitation "
         "data):",
         "",
-        "| demonstrations | recorded | kept | not kept (seed: reason) |",
-        "|---|---|---|---|",
+        "| demonstrations | recorded | kept | minutes kept | not kept (seed: reason) |",
+        "|---|---|---|---|---|",
     ]
     for source, d in summary["demonstrations"].items():
         dropped = ", ".join(f"{seed}: {reason}" for seed, reason in d["not_kept"].items()) or "-"
-        lines.append(f"| {source} | {d['recorded']} | {d['kept']} | {dropped} |")
+        minutes = f"{d['minutes']:.1f}" if "minutes" in d else "-"  # results written before minutes were counted
+        lines.append(f"| {source} | {d['recorded']} | {d['kept']} | {minutes} | {dropped} |")
     shared = [f for f in variants[ref]["train_flags"] if all(f in v["train_flags"] for v in variants.values())]
     own = [
         f"`{k}` adds `{' '.join(extra)}`"

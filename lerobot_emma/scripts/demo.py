@@ -62,6 +62,7 @@ from lerobot_emma.learn_protocol import (
     successful_episodes,
 )
 from lerobot_emma.learn_report import LearnRun, VariantResult, ego_pair, write_learn_results
+from lerobot_emma.outputs import lerobot_dataset_info
 from lerobot_emma.phase import mean_over_frames, plot_phases
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
 from lerobot_emma.policies.emma.open_loop import open_loop_errors
@@ -633,6 +634,12 @@ def run_pipeline(out: Path, scale_name: str, scale: Scale, device: str) -> Path:
     return report
 
 
+def dataset_minutes(root: Path) -> float:
+    """Minutes of demonstration in the converted dataset at ``root`` (its frames at its rate)."""
+    info = lerobot_dataset_info(root)
+    return info["total_frames"] / info["fps"] / 60
+
+
 def learn_seeds(scale: Scale) -> SeedPlan:
     """The learn protocol's seed lists for ``scale``'s counts (disjoint, or an error)."""
     return SeedPlan.for_counts(
@@ -771,6 +778,8 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
         # P(nav) < 0.01 for the current step on every robot observation, before and after the pick.
         robot[mode] = pipe.convert_robot(raw, kept, static_phase_from_outcomes=True)
     human = pipe.convert_human(raw_human)
+    for source, dataset in (("human", human), *robot.items()):
+        demonstrations[source]["minutes"] = dataset_minutes(dataset)
     height = int(PRESETS["cpu"]["image_size"])
     # Each part resized once, then merged: the static demonstrations are in both configurations' data.
     small = {name: pipe.resize(part, height) for name, part in (("human", human), *robot.items())}

@@ -204,9 +204,14 @@ def test_learn_protocol_code_path_at_tiny_size(
     }
     assert all(not set(a) & set(b) for a, b in combinations(seeds.values(), 2))
     timeouts = {str(seed): "timeout" for seed in range(1000, 1004)}
-    assert summary["demonstrations"]["static"] == {"recorded": 5, "kept": 1, "not_kept": timeouts}
+    static = summary["demonstrations"]["static"]
+    assert {k: static[k] for k in ("recorded", "kept", "not_kept")} == {"recorded": 5, "kept": 1, "not_kept": timeouts}
     assert summary["demonstrations"]["mobile"]["kept"] == 1
     work = tmp_path / "demo" / "work_learn"
+    for source, folder in (("human", "human"), ("static", "robot_static"), ("mobile", "robot_mobile")):
+        dataset = LeRobotDataset(f"local/emma_{folder}", root=work / folder)
+        assert summary["demonstrations"][source]["minutes"] == pytest.approx(dataset.num_frames / dataset.fps / 60)
+    assert f"| static | 5 | 1 | {static['minutes']:.1f} |" in note.read_text()
     assert _embodiments(work / "cotrain_64", "local/emma_cotrain_64") == {
         schema.Embodiment.HUMAN,
         schema.Embodiment.ROBOT,
