@@ -877,6 +877,9 @@ class DemoConfig:
     image_size: int | None = None
     # Override the processes of the sim recorder, the converters and the resize tool (learn: 2).
     workers: int | None = None
+    # Override the --policy.* flags every training run of the scale gets (learn: '[--policy.preset=cpu]'; give the
+    # whole list, e.g. '[--policy.preset=cpu,--policy.robot_sample_weight=4]').
+    policy_args: list[str] | None = None
     # Train and evaluate only these of the scale's configurations (e.g. '[emma,no_phase]'; emma always, but for learn,
     # where '[emma]' records no mobile robot demonstrations: they are the control's data).
     variants: list[str] | None = None
@@ -913,6 +916,8 @@ class DemoConfig:
             raise ValueError(
                 "--trials, --steps, --batch_size, --episodes, --eval_episode_length and --workers must be >= 1"
             )
+        if self.policy_args is not None and not all(a.startswith("--policy.") for a in self.policy_args):
+            raise ValueError(f"--policy_args takes --policy.* flags of lerobot-train only, got {self.policy_args}")
         if self.stop_after_done_s is not None and self.stop_after_done_s < 0:
             raise ValueError(f"--stop_after_done_s must be >= 0, got {self.stop_after_done_s}")
         if self.scale == LEARN:
@@ -950,6 +955,7 @@ class DemoConfig:
             "workers": self.workers,
             "image_size": self.image_size,
             "variants": None if self.variants is None else tuple(self.variants),
+            "policy_args": None if self.policy_args is None else tuple(self.policy_args),
         }
         return replace(scale, **{field: value for field, value in overrides.items() if value is not None})
 

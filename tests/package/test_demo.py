@@ -13,6 +13,7 @@ import sys
 from itertools import combinations
 from pathlib import Path
 
+import draccus
 import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -315,6 +316,7 @@ def test_learn_protocol_code_path_at_tiny_size(
         (["--scale=learn", "--variants=[emma,mobile_aloha]"], r"--variants must be a non-empty subset of \['emma', 'c"),
         (["--scale=full", "--variants=[no_phase]"], r"\(with emma, but for learn\), got \['no_phase'\]"),
         (["--scale=learn", "--stop_after_done_s=-1"], "--stop_after_done_s must be >= 0, got -1.0"),
+        (["--scale=learn", "--policy_args=[--steps=3]"], r"--policy_args takes --policy.\* flags"),
     ],
 )
 def test_bad_options_are_one_line_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, argv, message) -> None:
@@ -343,6 +345,15 @@ def test_human_episodes_option_sets_the_recordings_after_episodes(tmp_path: Path
     pipe.run = lambda title, cmd, done: recorded.append(cmd)
     pipe.record_human()
     assert "--episodes=160" in recorded[0]
+
+
+def test_policy_args_option_replaces_the_scales_training_flags(tmp_path: Path) -> None:
+    flags = "--policy_args=[--policy.preset=cpu,--policy.robot_sample_weight=4]"
+    config = draccus.parse(demo.DemoConfig, args=["--scale=learn", flags])
+    assert config.policy_args == ["--policy.preset=cpu", "--policy.robot_sample_weight=4"]
+    train = demo.Pipeline(tmp_path, demo.LEARN, config.resolved_scale(), "cpu").train_flags()
+    assert train[: len(config.policy_args)] == tuple(config.policy_args)
+    assert demo.DemoConfig(scale="learn").resolved_scale().policy_args == ("--policy.preset=cpu",)
 
 
 def test_variants_option_narrows_the_scales_configurations() -> None:
