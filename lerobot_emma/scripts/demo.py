@@ -114,6 +114,9 @@ class Scale:
     lossless_video: bool = False  # record and convert with lossless video (frames decode as the cameras rendered)
     # learn: DART noise (``--robot.joint_noise_rad``) on the arms while recording the training static demonstrations
     static_joint_noise_rad: float = 0.0
+    # learn: how many times the static demonstrations enter EMMA's co-training merge (LeRobot's sampler draws frames
+    # uniformly, so this sets the robot share of a batch as the human data grows)
+    static_repeat: int = 1
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
@@ -783,14 +786,21 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     height = int(PRESETS["cpu"]["image_size"])
     # Each part resized once, then merged: the static demonstrations are in both configurations' data.
     small = {name: pipe.resize(part, height) for name, part in (("human", human), *robot.items())}
-    cotrain = pipe.merge(f"cotrain_{height}", [small["human"], small["static"]])
+    repeat = scale.static_repeat
+    cotrain = pipe.merge(
+        f"cotrain_{height}" + (f"_static_x{repeat}" if repeat > 1 else ""),
+        [small["human"], *[small["static"]] * repeat],
+    )
     held_out = learn_held_out(pipe, seeds, height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
+    minutes = {k: d["minutes"] for k, d in demonstrations.items()}
+    robot_share = repeat * minutes["static"] / (repeat * minutes["static"] + minutes["human"])
+    repeated = f" (the static ones {repeat} times: {robot_share:.0%} of the frames robot)" if repeat > 1 else ""
     # The control is Mobile ALOHA-like: no phase switching (paper Sec. V). Its phase labels come from Alg. 1 on the
     # expert's mobile episodes, where the arms ride along with the base: only 12% of its frames were labelled
     # navigation, so with switching on its base held still after every pick (run 7: 24 picks, 24 timeouts).
     data = {
-        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos", ()),
+        "emma": (cotrain, f"{n['human']} human + {n['static']} static robot demos{repeated}", ()),
     }
     if "control" in scale.variants:
         control = pipe.merge(f"control_{height}", [small["static"], small["mobile"]])
@@ -877,6 +887,8 @@ class DemoConfig:
     image_size: int | None = None
     # Override the processes of the sim recorder, the converters and the resize tool (learn: 2).
     workers: int | None = None
+    # learn: merge the static demonstrations this many times into EMMA's co-training data (robot share of a batch).
+    static_repeat: int | None = None
     # Override the --policy.* flags every training run of the scale gets (learn: '[--policy.preset=cpu]'; give the
     # whole list, e.g. '[--policy.preset=cpu,--policy.robot_sample_weight=4]').
     policy_args: list[str] | None = None
@@ -910,11 +922,13 @@ class DemoConfig:
                 s.robot_episodes,
                 s.eval_episode_length,
                 s.workers,
+                s.static_repeat,
             )
             < 1
         ):
             raise ValueError(
-                "--trials, --steps, --batch_size, --episodes, --eval_episode_length and --workers must be >= 1"
+                "--trials, --steps, --batch_size, --episodes, --eval_episode_length, --workers and --static_repeat "
+                "must be >= 1"
             )
         if self.policy_args is not None and not all(a.startswith("--policy.") for a in self.policy_args):
             raise ValueError(f"--policy_args takes --policy.* flags of lerobot-train only, got {self.policy_args}")
@@ -953,6 +967,7 @@ class DemoConfig:
             "held_out_episodes": self.held_out_episodes,
             "stop_after_done_s": self.stop_after_done_s,
             "workers": self.workers,
+            "static_repeat": self.static_repeat,
             "image_size": self.image_size,
             "variants": None if self.variants is None else tuple(self.variants),
             "policy_args": None if self.policy_args is None else tuple(self.policy_args),

@@ -47,6 +47,7 @@ LEARN_TINY = [
     "--workers=1",
     "--image_size=64",
     "--held_out_episodes=1",
+    "--static_repeat=2",
 ]
 LEARN_FIGURES = ("learning_curve.png", "test_success.png", "ego_pair.png", "loss_emma.png", "loss_control.png")
 
@@ -213,13 +214,15 @@ def test_learn_protocol_code_path_at_tiny_size(
         dataset = LeRobotDataset(f"local/emma_{folder}", root=work / folder)
         assert summary["demonstrations"][source]["minutes"] == pytest.approx(dataset.num_frames / dataset.fps / 60)
     assert f"| static | 5 | 1 | {static['minutes']:.1f} |" in note.read_text()
-    assert _embodiments(work / "cotrain_64", "local/emma_cotrain_64") == {
+    cotrain = work / "cotrain_64_static_x2"
+    assert _embodiments(cotrain, "local/emma_cotrain_64_static_x2") == {
         schema.Embodiment.HUMAN,
         schema.Embodiment.ROBOT,
     }
     assert _embodiments(work / "control_64", "local/emma_control_64") == {schema.Embodiment.ROBOT}
-    # The kept static episode enters EMMA's merge once; it ended 0.5 s after its task was done, not at 3 s.
-    assert LeRobotDataset("local/emma_cotrain_64", root=work / "cotrain_64").num_episodes == 1 + 1
+    # The kept static episode enters EMMA's merge twice (--static_repeat=2); it ended 0.5 s after its task was done.
+    assert LeRobotDataset("local/emma_cotrain_64_static_x2", root=cotrain).num_episodes == 1 + 2
+    assert "(the static ones 2 times: " in summary["variants"]["emma"]["training_data"]
     for recorded in ("raw_robot_static", "robot_static"):  # lossless video from the recorder through the converter
         ego = json.loads((work / recorded / "meta/info.json").read_text())["features"][schema.OBS_IMAGE_EGO]["info"]
         assert (ego["video.pix_fmt"], ego["video.crf"]) == ("yuv444p", 0), recorded
