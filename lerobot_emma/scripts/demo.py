@@ -890,7 +890,7 @@ class DemoConfig:
     # learn: merge the static demonstrations this many times into EMMA's co-training data (robot share of a batch).
     static_repeat: int | None = None
     # Override the --policy.* flags every training run of the scale gets (learn: '[--policy.preset=cpu]'; give the
-    # whole list, e.g. '[--policy.preset=cpu,--policy.robot_sample_weight=4]').
+    # whole list, e.g. '[--policy.preset=cpu,--policy.n_action_steps=5]').
     policy_args: list[str] | None = None
     # Train and evaluate only these of the scale's configurations (e.g. '[emma,no_phase]'; emma always, but for learn,
     # where '[emma]' records no mobile robot demonstrations: they are the control's data).
