@@ -793,8 +793,8 @@ def run_learn(out: Path, scale: Scale, device: str, results_dir: Path, command: 
     )
     held_out = learn_held_out(pipe, seeds, height)
     n = {k: d["kept"] for k, d in demonstrations.items()}
-    minutes = {k: d["minutes"] for k, d in demonstrations.items()}
-    robot_share = repeat * minutes["static"] / (repeat * minutes["static"] + minutes["human"])
+    static_minutes = repeat * demonstrations["static"]["minutes"]
+    robot_share = static_minutes / (static_minutes + demonstrations["human"]["minutes"])
     repeated = f" (the static ones {repeat} times: {robot_share:.0%} of the frames robot)" if repeat > 1 else ""
     # The control is Mobile ALOHA-like: no phase switching (paper Sec. V). Its phase labels come from Alg. 1 on the
     # expert's mobile episodes, where the arms ride along with the base: only 12% of its frames were labelled
