@@ -72,11 +72,22 @@ def run_command(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., subpr
         cmd: Sequence[str], timeout: float, env: Mapping[str, str] | None = None
     ) -> subprocess.CompletedProcess[str]:
         full_env = {**os.environ, "HF_LEROBOT_HOME": str(home), **SUBPROCESS_ENV, **(env or {})}
-        proc = subprocess.run(list(cmd), capture_output=True, text=True, timeout=timeout, env=full_env)
+        try:
+            proc = subprocess.run(list(cmd), capture_output=True, text=True, timeout=timeout, env=full_env)
+        except subprocess.TimeoutExpired as err:  # the tail says where it stood, not only that it ran out of time
+            out, errs = (_text(stream) for stream in (err.stdout, err.stderr))
+            pytest.fail(f"{' '.join(cmd)} ran past {timeout} s:\n{out[-3000:]}\n{errs[-5000:]}")
         assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}"
         return proc
 
     return run
+
+
+def _text(stream: bytes | str | None) -> str:
+    """A timed-out subprocess's captured output as text (``TimeoutExpired`` keeps it as bytes)."""
+    if stream is None:
+        return ""
+    return stream.decode(errors="replace") if isinstance(stream, bytes) else stream
 
 
 def _slow_seconds(item: pytest.Item) -> float:

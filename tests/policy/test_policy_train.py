@@ -69,7 +69,7 @@ def test_accelerate_two_processes(
     launch = [console_script("accelerate"), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1"]
     launch += ["--mixed_precision", "no", "--dynamo_backend", "no"]
     cpu_only = {"CUDA_VISIBLE_DEVICES": ""}
-    proc = run_command([*launch, *train_command(tiny_dataset[0], out, 2)], timeout=400, env=cpu_only)
+    proc = run_command([*launch, *train_command(tiny_dataset[0], out, 2)], timeout=240, env=cpu_only)
     assert (out / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").is_file()
     assert "Effective batch size: 4 x 2 = 8" in proc.stdout + proc.stderr
 
