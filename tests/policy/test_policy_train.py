@@ -67,8 +67,8 @@ def test_accelerate_two_processes(
     """Two DDP processes on CPU (gloo). ``accelerate launch --cpu`` alone starts a single process (simple
     launcher), so the multi-process launcher (torchrun) is requested; without GPUs it runs on CPU.
 
-    The run takes 15-25 s here (11 runs, 6 of them beside two busy-looping processes); once in CI it hung past 400 s after creating the
-    policy, so a run past 150 s is started once more, with the hung run's output tail printed.
+    The run takes 15-25 s here (11 runs, 6 of them beside two busy-looping processes); once in CI it hung past 400 s
+    after creating the policy, so a run past 150 s is started once more, with the hung run's output tail printed.
     """
     out = tmp_path / "ddp"
     launch = [console_script("accelerate"), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1"]
