@@ -111,10 +111,16 @@ def test_dart_noise_moves_the_arm_joints_only_and_keeps_the_rejection_rule(tmp_p
 
 
 def test_robot_starts_a_new_seeded_episode_after_its_episode_time(tmp_path: Path) -> None:
+    """The episode time counts from the episode's first observation: lerobot-record starts its episode timer after
+    connect() (creating the dataset, warming up), and a clock from connect() put the next scene into the first
+    episode's last frames (its odometry, read back as a velocity, turned at 44 rad/s between two frames)."""
     robot = EmmaSim(EmmaSimConfig(image_size=32, episode_time_s=0.05, reset_time_s=0.0, calibration_dir=tmp_path))
     robot.connect()
     try:
         first = robot.env.sim.data.body("wine_glass").xpos.copy()
+        time.sleep(0.1)  # longer than an episode between connect() and the first observation
+        robot.get_observation()
+        assert robot.episode_index == 0
         time.sleep(0.1)
         robot.get_observation()
         assert robot.episode_index == 1

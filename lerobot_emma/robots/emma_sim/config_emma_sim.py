@@ -18,8 +18,9 @@ class EmmaSimConfig(RobotConfig):
 
     ``lerobot-record`` never tells a robot that an episode starts, so the simulated robot resets its scene
     (next seed) on ``connect()`` and at the first observation after ``episode_time_s + reset_time_s`` of
-    wall time since its episode began: pass the same values as ``--dataset.episode_time_s`` and
-    ``--dataset.reset_time_s`` and every recorded episode starts on a fresh scene. A recorder that starts
+    wall time since its episode's first observation: pass the same values as ``--dataset.episode_time_s`` and
+    ``--dataset.reset_time_s`` and every recorded episode starts on a fresh scene (with a reset time, one at least
+    as long as saving an episode takes). A recorder that starts
     episodes itself (``lerobot-emma-record-sim``, by step count) sets ``wall_clock_episodes=False`` and calls
     :meth:`~lerobot_emma.robots.emma_sim.EmmaSim.new_episode`.
     """

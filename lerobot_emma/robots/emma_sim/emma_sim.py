@@ -43,7 +43,7 @@ class EmmaSim(Robot):
         self.config = config
         self.env = None
         self.episode_index = -1
-        self._episode_start = 0.0
+        self._episode_start: float | None = None  # wall time of the episode's first observation
         self.cameras = {name: name for name in rig.CAMERA_NAMES}  # MuJoCo camera names (lerobot-record counts them)
 
     @cached_property
@@ -84,7 +84,7 @@ class EmmaSim(Robot):
         """Reset the scene with the next seed."""
         self.episode_index += 1
         self.obs, self.info = self.env.reset(seed=self.config.seed + self.episode_index)
-        self._episode_start = time.perf_counter()
+        self._episode_start = None
         self._done_logged = False
         self._noise_rng = np.random.default_rng([self.config.seed + self.episode_index, 0xDA27])
         self._noise = np.zeros(len(PERTURBED_JOINTS))
@@ -94,8 +94,15 @@ class EmmaSim(Robot):
         if not self.is_connected:
             raise RuntimeError(f"{self} is not connected")
         episode_s = self.config.episode_time_s + self.config.reset_time_s
-        if self.config.wall_clock_episodes and time.perf_counter() - self._episode_start >= episode_s:
+        now = time.perf_counter()
+        if (
+            self.config.wall_clock_episodes
+            and self._episode_start is not None
+            and now - self._episode_start >= episode_s
+        ):
             self.new_episode()
+        if self._episode_start is None:  # counted from the first observation: lerobot-record's episode timer starts
+            self._episode_start = now  # after connect() (a clock from the reset ended its first episode early)
         flat = {}
         for key, names in robot_observation.STATE_LAYOUT:
             raw = self.obs["agent_pos"] if key == schema.OBS_STATE else self.obs[key.removeprefix("observation.")]
