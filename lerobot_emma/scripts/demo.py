@@ -9,9 +9,8 @@ Stages (each prints the command it runs, so a user can rerun it by hand; finishe
   5. the report: retargeting, phase labels, training loss per head, staged evaluation success with 95%
      Clopper-Pearson intervals, evaluation frames.
 
-``--scale=full`` runs the paper-sized protocol: 50 trials per variant, EMMA against the Mobile-ALOHA-style
-baseline (same architecture trained on mobile robot teleoperation only, no phase modulation) and the two
-ablations (``--convert.retarget=false``, ``use_phase_modulation=false``), compared with two-proportion z-tests.
+The paper's experiments (EMMA against Mobile ALOHA, the ablations, scaling, ...) at paper scale are
+``lerobot-emma-experiment`` (:mod:`lerobot_emma.experiments`).
 
 ``--scale=learn`` is the protocol that makes EMMA learn the task on a 2-core CPU in at most 3 hours
 (:mod:`lerobot_emma.learn_protocol`: fixed, disjoint seed lists): simulated-person recordings and static robot
@@ -31,46 +30,33 @@ import json
 import os
 import shlex
 import shutil
-import subprocess
 import sys
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from lerobot.common.train_utils import get_step_checkpoint_dir
 from lerobot.configs import parser
-from lerobot.configs.train import TRAIN_CONFIG_NAME
-from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK, PRETRAINED_MODEL_DIR
 
 from lerobot_emma import schema
 from lerobot_emma.aria import AriaRecording
 from lerobot_emma.datasets.ego import recording_phases
-from lerobot_emma.datasets.outcomes import OUTCOMES_FILE, read_outcomes
-from lerobot_emma.datasets.writer import LOSSLESS_ENCODER
+from lerobot_emma.datasets.outcomes import read_outcomes
 from lerobot_emma.envs.tasks import make_task
 from lerobot_emma.geometry import ground_project
 from lerobot_emma.human_sim import GROUND_TRUTH, ground_truth_phases
 from lerobot_emma.learn_protocol import (
     INFERENCE_CANDIDATES,
     TEST_SEEDS,
-    CheckpointScore,
     SeedPlan,
-    choose_checkpoint,
     successful_episodes,
 )
-from lerobot_emma.learn_report import LearnRun, VariantResult, ego_pair, write_learn_results
-from lerobot_emma.outputs import lerobot_dataset_info
+from lerobot_emma.learn_report import LearnRun, ego_pair, write_learn_results
 from lerobot_emma.phase import mean_over_frames, plot_phases
+from lerobot_emma.pipeline import BIN, Pipeline, Scale, dataset_minutes, learn_variant
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
-from lerobot_emma.policies.emma.open_loop import open_loop_errors
 from lerobot_emma.report import (
-    checkpoint_train_seconds,
-    comparison_rows,
-    episode_outcomes,
-    held_commands,
     load_json,
     parse_train_log,
     plot_losses,
@@ -84,48 +70,12 @@ from lerobot_emma.scripts import console_entry
 
 REAL_SAMPLE = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "aria_mps_sample"
 TASK = "handover_wine"
-TASK_TEXT = "Pick up the wine glass and hand it to the person"
-BIN = Path(sys.executable).parent
-# The Mobile ALOHA baseline's training flags: no phase modulation, the measured base velocity as its navigation action.
-MOBILE_ALOHA_FLAGS = ("--policy.use_phase_modulation=false", "--policy.navigation_target=velocity")
-
-
-@dataclass(frozen=True)
-class Scale:
-    """How much data, training and evaluation a demo run uses."""
-
-    human_episodes: int
-    robot_episodes: int  # static emma_expert episodes (co-training data)
-    mobile_episodes: int  # mobile emma_expert episodes (the baseline's data; full protocol only)
-    robot_episode_s: float
-    mobile_episode_s: float
-    steps: int
-    batch_size: int
-    eval_episodes: int
-    eval_episode_length: int
-    policy_args: tuple[str, ...]
-    variants: tuple[str, ...]
-    checkpoints: int = 1  # checkpoints saved per training run (learn: each one evaluated on the validation seeds)
-    validation_episodes: int = 0  # learn: validation seeds per checkpoint
-    workers: int = 1  # processes of the sim recorder, the converters and the resize tool
-    image_size: int = schema.IMAGE_SHAPE[0]  # camera resolution of the recordings, datasets and evaluation env
-    held_out_episodes: int = 0  # learn: held-out human and static demonstrations (open-loop chunk errors)
-    stop_after_done_s: float | None = None  # sim recorder: end each episode this long after its task is done
-    lossless_video: bool = False  # record and convert with lossless video (frames decode as the cameras rendered)
-    # learn: DART noise (``--robot.joint_noise_rad``) on the arms while recording the training static demonstrations
-    static_joint_noise_rad: float = 0.0
-    # learn: how many times the static demonstrations enter EMMA's co-training merge (LeRobot's sampler draws frames
-    # uniformly, so this sets the robot share of a batch as the human data grows)
-    static_repeat: int = 1
 
 
 _SMALL_POLICY = ("--policy.dim_model=128", "--policy.n_layers=2", "--policy.dim_feedforward=256")
 SCALES = {
     "tiny": Scale(1, 1, 0, 8.0, 30.0, 2, 2, 1, 30, (*_SMALL_POLICY, "--policy.image_size=64"), ("emma",)),
     "default": Scale(3, 2, 0, 20.0, 40.0, 300, 8, 2, 450, _SMALL_POLICY, ("emma",)),
-    "full": Scale(
-        50, 50, 50, 20.0, 40.0, 30_000, 32, 50, 3600, (), ("emma", "mobile_aloha", "no_retarget", "no_phase")
-    ),
     # eval_episodes: the test seeds; "control": trained on static + mobile robot data, no human data.
     # Cameras at the CPU preset's 64 px from the start: rendering three 224-px cameras was the recorder's and the
     # evaluation's largest cost, and the policy resizes to 64 px anyway. Robot episodes end 0.5 s after the task is
@@ -146,353 +96,6 @@ SCALES = {
 }
 LEARN = "learn"
 RESULT_NAME = f"{TASK}_learn"  # docs/results/<RESULT_NAME>.md / .json / <RESULT_NAME>/
-
-
-class Pipeline:
-    """Runs the stages in ``work``; a stage whose output exists is reused.
-
-    Stages may run from several threads at once (the learn protocol's variants): each then streams its output to
-    its log only and its processes get ``threads`` OpenMP threads.
-    """
-
-    def __init__(self, out: Path, scale_name: str, scale: Scale, device: str):
-        self.out, self.scale, self.device = out, scale, device
-        self.workers = scale.workers
-        self.work = out / f"work_{scale_name}"
-        self.work.mkdir(parents=True, exist_ok=True)
-        self.step = 0
-        self.threads: int | None = None  # OMP_NUM_THREADS of the stages' processes (None: inherited)
-        self.echo = True  # stream each stage's output to stdout (False: to its log only)
-        self._lock = threading.Lock()
-        self._timings_file = self.work / "timings.json"
-        self.timings: dict[str, float] = load_json(self._timings_file) if self._timings_file.exists() else {}
-        self._visited: list[str] = []  # stage titles this run ran or reused, in order
-
-    def run(
-        self, title: str, cmd: list[str], done: Path, log: Path | None = None, continues: str | None = None
-    ) -> None:
-        """Echo and run one command (output streamed, and written to ``log`` as it comes) unless ``done`` exists.
-
-        ``continues``: the stage this command resumes; its wall time adds to that stage's (a resumed training run).
-        """
-        step = self._next_step()
-        self._visited.append(continues or title)
-        printable = shlex.join(cmd).replace(str(BIN) + "/", "")
-        if done.exists():
-            print(f"[{step}] {title}: reusing {done}", flush=True)
-            return
-        print(f"[{step}] {title}\n$ {printable}" + ("" if self.echo else f"\n    (output: {log})"), flush=True)
-        start = time.perf_counter()
-        env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-        if self.threads is not None:
-            env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = str(self.threads)
-        if log is not None:
-            log.parent.mkdir(parents=True, exist_ok=True)
-        with (
-            open(log if log is not None else os.devnull, "w") as log_file,
-            subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env) as proc,
-        ):
-            for line in proc.stdout:
-                if self.echo:
-                    sys.stdout.write(line)
-                log_file.write(line)
-        if proc.returncode != 0:
-            raise SystemExit(f"demo: stage '{title}' failed (exit {proc.returncode}); rerun it with:\n  {printable}")
-        if not done.exists():
-            raise SystemExit(f"demo: stage '{title}' finished but did not write {done}")
-        elapsed = self._record_time(continues or title, start, add=continues is not None)
-        print(f"[{step}] {title}: done in {elapsed:.0f} s", flush=True)
-
-    def _next_step(self) -> int:
-        with self._lock:
-            self.step += 1
-            return self.step
-
-    def stage_timings(self) -> dict[str, float]:
-        """Seconds of each stage this run ran or reused (``timings.json`` also keeps stages of earlier protocols)."""
-        return {title: self.timings[title] for title in self._visited if title in self.timings}
-
-    def _record_time(self, title: str, start: float, add: bool = False) -> float:
-        """Store the stage's wall time since ``start`` (``time.perf_counter``) in ``timings.json`` (``add``: onto the
-        time it has); returns the time since ``start``."""
-        elapsed = time.perf_counter() - start
-        with self._lock:
-            self.timings[title] = elapsed + (self.timings.get(title, 0.0) if add else 0.0)
-            self._timings_file.write_text(json.dumps(self.timings, indent=2))
-        return elapsed
-
-    # -- stage 1: demonstrations -------------------------------------------------------------------------
-    def record_human(self, seed: int = 0, episodes: int | None = None, name: str = "human") -> Path:
-        folder = self.work / f"raw_{name}"
-        episodes = self.scale.human_episodes if episodes is None else episodes
-        cmd = [str(BIN / "lerobot-emma-record-human"), f"--task={TASK}", f"--episodes={episodes}"]
-        cmd += [f"--seed={seed}", f"--out={folder}", f"--sim.image_size={self.scale.image_size}"]
-        title = "record simulated-person Aria recordings" + ("" if name == "human" else f" ({name})")
-        self.run(title, cmd, folder / "episodes.json")
-        return folder
-
-    def _robot_flags(self, mode: str, episodes: int, episode_s: float, seed: int, root: Path) -> list[str]:
-        """The ``--robot.*``, ``--teleop.*`` and ``--dataset.*`` flags both robot recorders take (``root``:
-        ``raw_robot_<name>``, the dataset ``local/emma_sim_<name>``)."""
-        return [
-            "--robot.type=emma_sim",
-            f"--robot.task={TASK}",
-            f"--robot.static={str(mode == 'static').lower()}",
-            f"--robot.seed={seed}",
-            f"--robot.image_size={self.scale.image_size}",
-            "--teleop.type=emma_expert",
-            f"--teleop.mode={mode}",
-            f"--dataset.repo_id=local/emma_sim_{root.name.removeprefix('raw_robot_')}",
-            f"--dataset.root={root}",
-            f"--dataset.num_episodes={episodes}",
-            f"--dataset.single_task={TASK_TEXT}",
-            f"--dataset.episode_time_s={episode_s}",
-            "--dataset.reset_time_s=0",
-            "--dataset.push_to_hub=false",
-            *(self.lossless_encoder_flags() if self.scale.lossless_video else []),
-        ]
-
-    @staticmethod
-    def lossless_encoder_flags() -> list[str]:
-        """lerobot-record's ``--dataset.rgb_encoder.*`` flags that encode the recordings as ``--lossless=true`` does."""
-        return [f"--dataset.rgb_encoder.{key}={value}" for key, value in LOSSLESS_ENCODER.items()]
-
-    def record_robot(self, mode: str, episodes: int, episode_s: float, *, seed: int) -> Path:
-        root = self.work / f"raw_robot_{mode}"
-        cmd = [
-            str(BIN / "lerobot-record"),
-            *self._robot_flags(mode, episodes, episode_s, seed, root),
-            f"--robot.episode_time_s={episode_s}",
-            "--robot.reset_time_s=0",
-            "--display_data=false",
-            "--play_sounds=false",
-        ]
-        self.run(f"record {mode} robot episodes with lerobot-record", cmd, root / "meta" / "info.json")
-        return root
-
-    def record_sim(
-        self, mode: str, episodes: int, episode_s: float, *, seed: int, name: str | None = None, noise: float = 0.0
-    ) -> Path:
-        """``emma_expert`` episodes on seeds ``seed..``, as fast as the simulation runs (the sim recorder); ``noise``:
-        ``--robot.joint_noise_rad`` (DART: the arms execute the command plus noise, the command is recorded)."""
-        root = self.work / f"raw_robot_{name or mode}"
-        cmd = [
-            sys.executable,
-            "-m",
-            "lerobot_emma.scripts.record_sim",
-            *self._robot_flags(mode, episodes, episode_s, seed, root),
-            "--dataset.no_stamp=true",
-            "--dataset.streaming_encoding=true",
-            f"--num_workers={self.workers}",
-        ]
-        if self.scale.stop_after_done_s is not None:
-            cmd.append(f"--stop_after_done_s={self.scale.stop_after_done_s}")
-        if noise > 0:
-            cmd.append(f"--robot.joint_noise_rad={noise}")
-        self.run(f"record {name or mode} robot episodes with the sim recorder", cmd, root / OUTCOMES_FILE)
-        return root
-
-    # -- stage 2: conversion -----------------------------------------------------------------------------
-    def image_flags(self) -> list[str]:
-        """The converters' output resolution (the scale's camera resolution) and encoding."""
-        flags = [f"--convert.image_height={self.scale.image_size}", f"--convert.image_width={self.scale.image_size}"]
-        return flags + (["--lossless=true"] if self.scale.lossless_video else [])
-
-    def convert_human(self, raw: Path, retarget: bool = True) -> Path:
-        name = raw.name.removeprefix("raw_") + ("" if retarget else "_no_retarget")
-        out = self.work / name
-        cmd = [str(BIN / "lerobot-emma-convert-human"), f"--recordings={raw / 'episode_*'}", f"--output={out}"]
-        cmd += [
-            f"--repo_id=local/emma_{name}",
-            f"--convert.task={TASK_TEXT}",
-            *self.image_flags(),
-            f"--preview={self.out / name}_preview.png",
-            f"--num_workers={self.workers}",
-        ]
-        cmd += [] if retarget else ["--convert.retarget=false"]
-        title = f"convert {raw.name.removeprefix('raw_')} recordings{'' if retarget else ' (--convert.retarget=false)'}"
-        self.run(title, cmd, out / "meta" / "info.json")
-        return out
-
-    def convert_robot(
-        self,
-        raw: Path,
-        episode_indices: list[int] | None = None,
-        static_phase_from_outcomes: bool = False,
-        base_velocity: str = "command",
-    ) -> Path:
-        """Convert the recorded episodes of ``raw`` (only ``episode_indices``, when given); a sim recording's static
-        episodes may take phase labels from its outcomes (``--convert.static_phase_from_outcomes``), the base
-        velocity comes from the command or the odometry (``--convert.base_velocity``)."""
-        out = self.work / (raw.name.removeprefix("raw_") + ("" if base_velocity == "command" else f"_{base_velocity}"))
-        cmd = [str(BIN / "lerobot-emma-convert-robot"), f"--lerobot_root={raw}"]
-        cmd += [f"--lerobot_repo_id=local/emma_sim_{raw.name.removeprefix('raw_robot_')}"]
-        cmd += [f"--output={out}", f"--repo_id=local/emma_{out.name}", f"--convert.task={TASK_TEXT}"]
-        cmd += self.image_flags()
-        if static_phase_from_outcomes:
-            cmd.append("--convert.static_phase_from_outcomes=true")
-        if base_velocity != "command":
-            cmd.append(f"--convert.base_velocity={base_velocity}")
-        cmd += [f"--num_workers={self.workers}"]
-        title = f"convert {out.name} episodes"
-        if episode_indices is not None:
-            cmd.append(f"--episode_indices=[{','.join(map(str, episode_indices))}]")
-            title += f" ({len(episode_indices)} successful)"
-        self.run(title, cmd, out / "meta" / "info.json")
-        return out
-
-    def merge(self, name: str, parts: list[Path]) -> Path:
-        out = self.work / name
-        repo_ids = [f"local/emma_{p.name}" for p in parts]
-        cmd = [
-            str(BIN / "lerobot-edit-dataset"),
-            f"--new_repo_id=local/emma_{name}",
-            f"--new_root={out}",
-            "--operation.type=merge",
-            f"--operation.repo_ids={json.dumps(repo_ids)}",
-            f"--operation.roots={json.dumps([str(p) for p in parts])}",
-        ]
-        self.run(
-            f"merge {' + '.join(p.name for p in parts)} with lerobot-edit-dataset", cmd, out / "meta" / "info.json"
-        )
-        return out
-
-    def resize(self, dataset: Path, height: int) -> Path:
-        """``dataset`` with its cameras at ``height`` px, stored as images (``lerobot-emma-resize-dataset``)."""
-        out = self.work / f"{dataset.name}_{height}"
-        cmd = [sys.executable, "-m", "lerobot_emma.scripts.resize_dataset", f"--root={dataset}"]
-        cmd += [f"--repo_id=local/emma_{dataset.name}", f"--output={out}", f"--output_repo_id=local/emma_{out.name}"]
-        cmd += [f"--height={height}", f"--num_workers={self.workers}"]
-        self.run(f"resize {dataset.name} to {height} px", cmd, out / "meta" / "info.json")
-        return out
-
-    # -- stages 3-4: training and evaluation -------------------------------------------------------------
-    def train_flags(self) -> tuple[str, ...]:
-        """The lerobot-train flags every training run of this scale shares (policy, steps, batch, checkpoints)."""
-        s = self.scale
-        return (
-            *s.policy_args,
-            f"--steps={s.steps}",
-            f"--batch_size={s.batch_size}",
-            f"--save_freq={s.steps // s.checkpoints}",
-            "--num_workers=0",
-        )
-
-    def train(self, name: str, dataset: Path, extra: tuple[str, ...] = ()) -> Path:
-        """Train (or resume from the last checkpoint of an interrupted or shorter run, up to this scale's steps);
-        returns the final checkpoint."""
-        out = self.work / f"train_{name}"
-        final = get_step_checkpoint_dir(out, self.scale.steps, self.scale.steps) / PRETRAINED_MODEL_DIR
-        last = out / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK / PRETRAINED_MODEL_DIR / TRAIN_CONFIG_NAME
-        logs = self.train_log_paths(name)
-        title = f"train {name} with lerobot-train"
-        if not final.exists() and last.exists():
-            cmd = [str(BIN / "lerobot-train"), f"--config_path={last}", "--resume=true"]
-            cmd += [f"--steps={self.scale.steps}", f"--save_freq={self.scale.steps // self.scale.checkpoints}"]
-            log = self.work / f"train_{name}.resume{len(logs)}.log"
-            self.run(f"{title} (resumed from {last.parents[1].resolve().name})", cmd, final, log=log, continues=title)
-            return final
-        if not final.exists():  # a fresh run: nothing usable from an earlier attempt
-            shutil.rmtree(out, ignore_errors=True)
-            for path in logs:
-                path.unlink()
-            self.timings.pop(title, None)  # a resumed run adds its time to this run's
-        cmd = [
-            str(BIN / "lerobot-train"),
-            "--policy.type=emma",
-            f"--policy.device={self.device}",
-            "--policy.push_to_hub=false",
-            *self.train_flags(),
-            *extra,
-            f"--dataset.repo_id=local/emma_{dataset.name}",
-            f"--dataset.root={dataset}",
-            f"--output_dir={out}",
-            f"--log_freq={max(1, self.scale.steps // 30)}",
-            "--wandb.enable=false",
-        ]
-        self.run(title, cmd, final, log=self.work / f"train_{name}.log")
-        return final
-
-    def train_log_paths(self, name: str) -> list[Path]:
-        """lerobot-train's logs of ``name``: the first run, then each resumed run in order."""
-        first = self.work / f"train_{name}.log"
-        resumed = sorted(
-            self.work.glob(f"train_{name}.resume*.log"), key=lambda p: int(p.suffixes[0][len(".resume") :])
-        )
-        return [first, *resumed] if first.exists() else resumed
-
-    def checkpoints(self, name: str) -> dict[int, Path]:
-        """Step -> ``pretrained_model`` of every checkpoint the training run of ``name`` saved."""
-        folder = self.work / f"train_{name}" / CHECKPOINTS_DIR
-        return {int(p.name): p / PRETRAINED_MODEL_DIR for p in sorted(folder.iterdir()) if p.name.isdigit()}
-
-    def open_loop(self, name: str, checkpoint: Path, dataset: Path) -> dict:
-        """Open-loop chunk errors of ``checkpoint`` on ``dataset`` (:mod:`~lerobot_emma.policies.emma.open_loop`);
-        reused when an earlier run measured the same checkpoint step on the same dataset."""
-        done = self.work / f"open_loop_{name}.json"
-        step = self._next_step()
-        self._visited.append(f"evaluate {name} open-loop")
-        key = {"checkpoint_step": int(checkpoint.parent.name), "dataset": dataset.name}
-        earlier = load_json(done) if done.exists() else {}
-        if {k: earlier.get(k) for k in key} == key:
-            print(f"[{step}] open-loop chunk errors of {name}: reusing {done}", flush=True)
-            return earlier
-        print(f"[{step}] open-loop chunk errors of {name} ({checkpoint.parent.name}) on {dataset.name}", flush=True)
-        start = time.perf_counter()
-        errors = dict(key)
-        errors |= open_loop_errors(checkpoint, dataset, f"local/emma_{dataset.name}")
-        done.write_text(json.dumps(errors, indent=2))
-        self._record_time(f"evaluate {name} open-loop", start)
-        return errors
-
-    def evaluate(
-        self,
-        name: str,
-        checkpoint: Path,
-        extra: tuple[str, ...] = (),
-        *,
-        seed: int | None = None,
-        episodes: int | None = None,
-        title: str | None = None,
-    ) -> Path:
-        """``lerobot-eval`` of ``checkpoint`` into ``eval_<name>`` (its output also in ``eval_<name>.log``)."""
-        out = self.work / f"eval_{name}"
-        s = self.scale
-        cmd = [
-            str(BIN / "lerobot-eval"),
-            f"--policy.path={checkpoint}",
-            f"--policy.device={self.device}",
-            *extra,
-            "--env.type=emma",
-            f"--env.task={TASK}",
-            f"--env.image_size={s.image_size}",
-            f"--env.episode_length={s.eval_episode_length}",
-            f"--eval.n_episodes={episodes or s.eval_episodes}",
-            "--eval.batch_size=1",
-            f"--output_dir={out}",
-        ]
-        cmd += [] if seed is None else [f"--seed={seed}"]
-        self.run(
-            title or f"evaluate {name} with lerobot-eval", cmd, out / "eval_info.json", log=out.with_suffix(".log")
-        )
-        return out
-
-    def outcomes(self, evaluation: Path, first_seed: int) -> list[dict]:
-        """How each episode of an evaluation ended (:func:`lerobot_emma.report.episode_outcomes`)."""
-        info = load_json(evaluation / "eval_info.json")
-        return episode_outcomes(info, evaluation.with_suffix(".log").read_text(), first_seed, stage_names())
-
-    # -- the real Aria sample ----------------------------------------------------------------------------
-    def retarget_real_sample(self) -> dict | None:
-        """Retargeting of the real Aria MPS sample (``../shared``) into ``<out>/real_sample``, when it is present."""
-        if not REAL_SAMPLE.is_dir():
-            return None
-        recording = AriaRecording.from_folder(REAL_SAMPLE, require_rgb=False)
-        folder = self.out / "real_sample"
-        cmd = [str(BIN / "lerobot-emma-retarget"), f"--trajectory={recording.closed_loop_trajectory}"]
-        cmd += [f"--calibration={recording.calibration}", f"--out={folder}"]
-        self.run("retarget the real Aria MPS sample", cmd, folder / "retarget_summary.json")
-        return load_json(folder / "retarget_summary.json")
 
 
 # -- figures from the human data -------------------------------------------------------------------------
@@ -526,13 +129,12 @@ def write_report(
     frames: Path | None,
     timings: dict[str, float],
 ) -> Path:
-    """``report.md`` with every figure, staged success tables and, with several variants, z-tests."""
+    """``report.md`` with every figure and the staged success table."""
     names = stage_names()
-    tables, final = {}, {}
+    tables = {}
     for variant, folder in evals.items():
         reached = stages_reached(load_json(folder / "eval_info.json"), len(names))
         tables[variant] = stage_success_table(reached, names)
-        final[variant] = (tables[variant][-1]["successes"], len(reached))
     success_png = plot_stage_success(tables, out / "success.png")
     lines = [
         "# EMMA demo report",
@@ -573,33 +175,31 @@ def write_report(
             f"| {r['stage']} | {r['successes']}/{r['trials']} | [{r['ci_low']:.2f}, {r['ci_high']:.2f}] |" for r in rows
         ]
         lines.append("")
-    if len(final) > 1:
-        lines += [
-            "Two-proportion z-tests of task success against `emma`:",
-            "",
-            "| variant | success | z | p | power to detect the paper's 82% vs 52% |",
-            "|---|---|---|---|---|",
-        ]
-        lines += [
-            f"| {r['variant']} | {r['successes']}/{r['trials']} | {r['z']:.2f} | {r['p_value']:.3g} | "
-            f"{r['power_at_paper_rates']:.2f} |"
-            for r in comparison_rows(final, "emma")
-        ]
-        lines.append("")
     if frames is not None:
         lines += ["Evaluation frames (from lerobot-eval's video):", "", f"![frames]({frames.name})", ""]
     lines += ["## Stage timings", "", "| stage | seconds |", "|---|---|"]
     lines += [f"| {k} | {v:.0f} |" for k, v in timings.items()]
-    if scale_name != "full":
-        lines += [
-            "",
-            "A few hundred CPU training steps on a handful of episodes do not make a capable policy: the "
-            "point of this scale is that every stage runs and is checked. `make demo SCALE=full` runs the "
-            "paper-sized protocol.",
-        ]
+    lines += [
+        "",
+        "A few hundred CPU training steps on a handful of episodes do not make a capable policy: the point of this "
+        "scale is that every stage runs and is checked. `make demo SCALE=learn` trains EMMA until it can be measured; "
+        "`lerobot-emma-experiment` runs the paper's experiments.",
+    ]
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n")
     return report
+
+
+def retarget_real_sample(pipe: Pipeline) -> dict | None:
+    """Retargeting of the real Aria MPS sample (``../shared``) into ``<out>/real_sample``, when it is present."""
+    if not REAL_SAMPLE.is_dir():
+        return None
+    recording = AriaRecording.from_folder(REAL_SAMPLE, require_rgb=False)
+    folder = pipe.out / "real_sample"
+    cmd = [str(BIN / "lerobot-emma-retarget"), f"--trajectory={recording.closed_loop_trajectory}"]
+    cmd += [f"--calibration={recording.calibration}", f"--out={folder}"]
+    pipe.run("retarget the real Aria MPS sample", cmd, folder / "retarget_summary.json")
+    return load_json(folder / "retarget_summary.json")
 
 
 def run_pipeline(out: Path, scale_name: str, scale: Scale, device: str) -> Path:
@@ -610,20 +210,7 @@ def run_pipeline(out: Path, scale_name: str, scale: Scale, device: str) -> Path:
     human, static = pipe.convert_human(raw_human), pipe.convert_robot(raw_static)
     checkpoint = pipe.train("emma", pipe.merge("cotrain", [human, static]))
     evals = {"emma": pipe.evaluate("emma", checkpoint)}
-    if "no_phase" in scale.variants:
-        evals["no_phase"] = pipe.evaluate("no_phase", checkpoint, ("--policy.use_phase_modulation=false",))
-    if "no_retarget" in scale.variants:
-        merged = pipe.merge("cotrain_no_retarget", [pipe.convert_human(raw_human, retarget=False), static])
-        evals["no_retarget"] = pipe.evaluate("no_retarget", pipe.train("no_retarget", merged))
-    if "mobile_aloha" in scale.variants:
-        # Mobile ALOHA (paper Sec. V): the static demonstrations every variant shares plus mobile teleoperation, its
-        # base action the velocity the robot measured (odometry, not the command), no phase modulation.
-        raw_mobile = pipe.record_robot("mobile", scale.mobile_episodes, scale.mobile_episode_s, seed=10_000)
-        mobile = pipe.convert_robot(raw_mobile, base_velocity="odometry")
-        baseline = pipe.train("mobile_aloha", pipe.merge("static_mobile", [static, mobile]), MOBILE_ALOHA_FLAGS)
-        evals["mobile_aloha"] = pipe.evaluate("mobile_aloha", baseline)
-
-    real = pipe.retarget_real_sample()
+    real = retarget_real_sample(pipe)
     print(f"[{pipe.step + 1}] report", flush=True)
     episode = sorted(p for p in raw_human.glob("episode_*") if p.is_dir())[0]
     human_summary = human_figures(episode, out)
@@ -637,12 +224,6 @@ def run_pipeline(out: Path, scale_name: str, scale: Scale, device: str) -> Path:
     return report
 
 
-def dataset_minutes(root: Path) -> float:
-    """Minutes of demonstration in the converted dataset at ``root`` (its frames at its rate)."""
-    info = lerobot_dataset_info(root)
-    return info["total_frames"] / info["fps"] / 60
-
-
 def learn_seeds(scale: Scale) -> SeedPlan:
     """The learn protocol's seed lists for ``scale``'s counts (disjoint, or an error)."""
     return SeedPlan.for_counts(
@@ -652,86 +233,6 @@ def learn_seeds(scale: Scale) -> SeedPlan:
         scale.validation_episodes,
         scale.eval_episodes,
         scale.held_out_episodes,
-    )
-
-
-def setting_suffix(eval_flags: tuple[str, ...]) -> str:
-    """An evaluation folder's suffix for an inference setting: '' for the checkpoint's own, '_phase_switch_wait', ..."""
-    return "".join("_" + f.removeprefix("--policy.").replace("=", "_").replace(".", "_") for f in eval_flags)
-
-
-def evaluation_name(variant: str, seeds: str, checkpoint: Path, eval_flags: tuple[str, ...]) -> str:
-    """``Pipeline.evaluate``'s name of a checkpoint's evaluation on the ``val`` or ``test`` seeds under a setting."""
-    return f"{variant}_{seeds}/{checkpoint.parent.name}{setting_suffix(eval_flags)}"
-
-
-def learn_variant(
-    pipe: Pipeline,
-    name: str,
-    dataset: Path,
-    training_data: str,
-    extra: tuple[str, ...],
-    seeds: SeedPlan,
-    settings: tuple[tuple[str, ...], ...],
-) -> VariantResult:
-    """Train ``name`` on ``dataset`` with ``extra`` flags, validate every checkpoint under every inference setting
-    (``lerobot-eval`` flags), test the chosen pair once."""
-    pipe.train(name, dataset, extra)
-    checkpoints = pipe.checkpoints(name)
-    expected = pipe.scale.checkpoints
-    if len(checkpoints) != expected:
-        raise SystemExit(
-            f"demo: {pipe.work / f'train_{name}'} holds {len(checkpoints)} checkpoints, expected {expected}"
-        )
-    val, test = seeds.validation, seeds.test
-    validation, scores = {}, []
-    for step, checkpoint in checkpoints.items():
-        for flags in settings:
-            folder = pipe.evaluate(
-                evaluation_name(name, "val", checkpoint, flags),
-                checkpoint,
-                flags,
-                seed=val.start,
-                episodes=len(val),
-                title=f"validate {name} step {' '.join((str(step), *flags))} with lerobot-eval "
-                f"(seeds {val.start}..{val[-1]})",
-            )
-            outcomes = validation[step, flags] = pipe.outcomes(folder, val.start)
-            reached = [o["stages_reached"] for o in outcomes]
-            successes = sum(o["result"] == "success" for o in outcomes)
-            scores.append(CheckpointScore(step, successes, len(reached), float(np.mean(reached)), flags))
-    chosen = choose_checkpoint(scores)
-    checkpoint = checkpoints[chosen.step]
-    folder = pipe.evaluate(
-        evaluation_name(name, "test", checkpoint, chosen.eval_flags),
-        checkpoint,
-        chosen.eval_flags,
-        seed=test.start,
-        episodes=len(test),
-        title=f"test {name} step {' '.join((str(chosen.step), *chosen.eval_flags))} "
-        f"with lerobot-eval (seeds {test.start}..{test[-1]})",
-    )
-    videos = sorted((folder / "videos").rglob("*.mp4"))
-    logs = [path.read_text() for path in pipe.train_log_paths(name)]
-    earlier = []  # this training's other test evaluations, from earlier runs of the command: reported too
-    for step, path in checkpoints.items():
-        for flags in settings:
-            other = pipe.work / f"eval_{evaluation_name(name, 'test', path, flags)}"
-            if (step, flags) != (chosen.step, chosen.eval_flags) and (other / "eval_info.json").exists():
-                earlier.append((step, flags, pipe.outcomes(other, test.start)))
-    return VariantResult(
-        name=name,
-        training_data=training_data,
-        train_flags=(*pipe.train_flags(), *extra),
-        train_logs=logs,
-        train_seconds=checkpoint_train_seconds(logs),
-        validation=validation,
-        chosen=chosen,
-        checkpoint=checkpoint,
-        test=pipe.outcomes(folder, test.start),
-        test_held=held_commands(folder.with_suffix(".log").read_text()),
-        test_video=videos[0] if videos else None,
-        earlier_tests=earlier,
     )
 
 
@@ -854,8 +355,8 @@ class DemoConfig:
 
     # Output folder: the report, its figures and work_<scale>/ with every stage's output.
     out: Path = Path("outputs/demo")
-    # How much data, training and evaluation: tiny, default, full (the paper-sized protocol) or learn (EMMA learns
-    # the task on a 2-core CPU in <= 3 h; results into --results_dir).
+    # How much data, training and evaluation: tiny, default or learn (EMMA learns the task on a 2-core CPU in <= 3 h;
+    # results into --results_dir). The paper's experiments: lerobot-emma-experiment.
     scale: str = "default"
     # Override the evaluation episodes per variant (learn: the test seeds, from 9000).
     trials: int | None = None
@@ -892,8 +393,8 @@ class DemoConfig:
     # Override the --policy.* flags every training run of the scale gets (learn: '[--policy.preset=cpu]'; give the
     # whole list, e.g. '[--policy.preset=cpu,--policy.n_action_steps=5]').
     policy_args: list[str] | None = None
-    # Train and evaluate only these of the scale's configurations (e.g. '[emma,no_phase]'; emma always, but for learn,
-    # where '[emma]' records no mobile robot demonstrations: they are the control's data).
+    # learn: train and evaluate only these of its configurations ('[emma]' records no mobile robot demonstrations:
+    # they are the control's data).
     variants: list[str] | None = None
     # learn: where the result files go (<task>_learn.md, .json and <task>_learn/ with figures and the checkpoint).
     results_dir: Path = Path("docs/results")
@@ -907,10 +408,10 @@ class DemoConfig:
         if self.scale not in SCALES:
             raise ValueError(f"--scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
         unknown = sorted(set(self.variants or ()) - set(SCALES[self.scale].variants))
-        if unknown or self.variants == [] or (self.scale != LEARN and self.variants and "emma" not in self.variants):
+        if unknown or self.variants == []:
             raise ValueError(
                 f"--variants must be a non-empty subset of {list(SCALES[self.scale].variants)} for --scale="
-                f"{self.scale} (with emma, but for learn), got {self.variants}"
+                f"{self.scale}, got {self.variants}"
             )
         s = self.resolved_scale()
         if (

@@ -18,8 +18,7 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_emma import schema
-from lerobot_emma.geometry import arc_velocities
+from lerobot_emma import pipeline, schema
 from lerobot_emma.learn_protocol import INFERENCE_CANDIDATES, CheckpointScore, choose_checkpoint
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
 from lerobot_emma.policies.emma.modeling_emma import EmmaPolicy
@@ -124,7 +123,8 @@ def test_open_loop_errors_are_reused_only_for_the_same_checkpoint(
     """A longer run chooses another checkpoint: the open-loop errors an earlier run left are measured again."""
     pipe = demo.Pipeline(tmp_path, "tiny", demo.SCALES["tiny"], "cpu")
     measured = []
-    monkeypatch.setattr(demo, "open_loop_errors", lambda ckpt, root, repo_id: measured.append(ckpt) or {"human": {}})
+    measure = lambda ckpt, root, repo_id: measured.append(ckpt) or {"human": {}}  # noqa: E731
+    monkeypatch.setattr(pipeline, "open_loop_errors", measure)
     checkpoints = pipe.work / "train_emma" / "checkpoints"
     first, later = checkpoints / "000002" / "pretrained_model", checkpoints / "000004" / "pretrained_model"
     assert pipe.open_loop("emma", first, tmp_path / "held_out")["checkpoint_step"] == 2
@@ -148,34 +148,6 @@ def test_tiny_pipeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     _check_report(out, ("emma",))
     # A rerun reuses every finished stage and rewrites the same report.
     assert run_demo(monkeypatch, f"--out={out}", "--scale=tiny", *TINY) == out / "report.md"
-
-
-@pytest.mark.slow(seconds=220)
-def test_full_protocol_code_path_at_one_trial(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    # EMMA against the baseline: the ablations' stages are the converter's --convert.retarget=false
-    # (tests/datasets/test_convert_human.py) and an evaluation without phase modulation (the learn test's control).
-    out, variants = tmp_path / "demo", ("emma", "mobile_aloha")
-    flags = (*TINY, "--mobile_episode_seconds=10")  # the mobile expert moves its base after its pick
-    run_demo(monkeypatch, f"--out={out}", "--scale=full", *flags, f"--variants=[{','.join(variants)}]")
-    report = _check_report(out, variants)
-    assert "Two-proportion z-tests" in report
-    work = out / "work_full"
-    # The baseline trains on the static demonstrations and the mobile ones, its base action the odometry's velocity.
-    table = LeRobotDataset("local/emma_static_mobile", root=work / "static_mobile").hf_dataset.with_format("numpy")
-    action, episode = np.stack(table[schema.ACTION]), np.asarray(table["episode_index"])
-    pose = np.stack(table[schema.OBS_BASE_POSE]).astype(np.float64)
-    mobile = action[:, schema.ACTION_NAMES.index("valid.base")] == 1
-    assert mobile.any() and not mobile.all()
-    for index in np.unique(episode[mobile]):
-        rows = episode == index
-        velocity = action[rows][:, schema.ACTION_SLICES["base_command"]]
-        np.testing.assert_allclose(velocity, arc_velocities(pose[rows], 1 / schema.FPS), atol=1e-4)
-        assert np.abs(velocity).max() > 0.5  # it moved (seed 10000 turns toward the person within 10 s)
-    baseline = EmmaPolicy.from_pretrained(work / "train_mobile_aloha" / "checkpoints" / "last" / "pretrained_model")
-    assert (baseline.config.navigation_target, baseline.config.use_phase_modulation) == ("velocity", False)
-    assert not (work / "eval_no_phase").exists() and not (work / "train_no_retarget").exists()
-    for variant in variants:
-        assert json.loads((work / f"eval_{variant}" / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
 
 
 @pytest.mark.slow(seconds=470)
@@ -292,8 +264,8 @@ def test_learn_protocol_code_path_at_tiny_size(
     other_step = emma["chosen_step"]
     other_flags = next(f for f in candidates["emma"] if f != tuple(emma["chosen_eval_flags"]))
     tests = work / "eval_emma_test"
-    chosen_folder = f"{emma['chosen_step']:06d}{demo.setting_suffix(tuple(emma['chosen_eval_flags']))}"
-    other = tests / f"{other_step:06d}{demo.setting_suffix(other_flags)}"
+    chosen_folder = f"{emma['chosen_step']:06d}{pipeline.setting_suffix(tuple(emma['chosen_eval_flags']))}"
+    other = tests / f"{other_step:06d}{pipeline.setting_suffix(other_flags)}"
     shutil.copytree(tests / chosen_folder, other)
     shutil.copy(tests / f"{chosen_folder}.log", other.with_suffix(".log"))
     run_demo(monkeypatch, f"--out={tmp_path / 'demo'}", *LEARN_TINY, f"--results_dir={results}")
@@ -309,7 +281,7 @@ def test_learn_protocol_code_path_at_tiny_size(
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--scale=huge"], "--scale must be one of tiny, default, full"),
+        (["--scale=huge"], "--scale must be one of tiny, default, learn, got 'huge'"),
         (["--steps=0"], ">= 1"),
         (["--batch_size=0"], ">= 1"),
         (["--scale=learn", "--validation_trials=11"], "at most 10 validation seeds"),
@@ -317,7 +289,7 @@ def test_learn_protocol_code_path_at_tiny_size(
         (["--scale=learn", "--human_episodes=501"], r"human seeds \[0, 501\) overlap held_out_human seeds"),
         (["--scale=learn", "--steps=10", "--checkpoints=3"], "a multiple of --checkpoints"),
         (["--scale=learn", "--variants=[emma,mobile_aloha]"], r"--variants must be a non-empty subset of \['emma', 'c"),
-        (["--scale=full", "--variants=[no_phase]"], r"\(with emma, but for learn\), got \['no_phase'\]"),
+        (["--scale=tiny", "--variants=[no_phase]"], r"subset of \['emma'\] for --scale=tiny, got \['no_phase'\]"),
         (["--scale=learn", "--stop_after_done_s=-1"], "--stop_after_done_s must be >= 0, got -1.0"),
         (["--scale=learn", "--policy_args=[--steps=3]"], r"--policy_args takes --policy.\* flags"),
     ],
