@@ -96,7 +96,7 @@ class ExperimentScale:
     policy_args: tuple[str, ...]
     image_size: int  # cameras of the recordings, datasets and evaluation env
     workers: int  # processes of the recorders and converters
-    resize: bool = False  # store the training datasets as decoded images at the policy's resolution (CPU)
+    resize: int | None = None  # store the training datasets as images of this height (the policy's input; CPU)
     lossless_video: bool = False
     # Robot recordings end this long after their task (or static segment) is done, at the task's trial limit at the
     # latest: what the expert does after a handover, retreating to where it started, is not a behaviour to imitate.
@@ -120,7 +120,7 @@ SCALES: dict[str, ExperimentScale] = {
     # settings (CPU preset at 64 px, lossless video decoded to images, DART noise 0.015 rad).
     "cpu": ExperimentScale(
         *(0.25, 1.0, 6000, 32, 3, 5, 30, 1200, ("--policy.preset=cpu",), 64, 2),
-        resize=True,
+        resize=64,  # the CPU preset's image_size
         lossless_video=True,
         static_joint_noise_rad=0.015,
     ),

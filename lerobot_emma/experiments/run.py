@@ -62,17 +62,6 @@ def seed_plan(scale: ExperimentScale) -> SeedPlan:
     return SeedPlan.for_counts(0, 0, 0, scale.validation_trials, scale.test_trials)
 
 
-def policy_resolution(scale: ExperimentScale) -> int | None:
-    """The image height the training datasets are stored at when the scale resizes them (the policy's input)."""
-    if not scale.resize:
-        return None
-    from lerobot_emma.policies.emma.configuration_emma import PRESETS
-
-    preset = next((a.split("=", 1)[1] for a in scale.policy_args if a.startswith("--policy.preset=")), None)
-    size = next((a.split("=", 1)[1] for a in scale.policy_args if a.startswith("--policy.image_size=")), None)
-    return int(size) if size is not None else int(PRESETS[preset]["image_size"]) if preset else scale.image_size
-
-
 def run_experiment(
     config: ExperimentConfig, scale_name: str, scale: ExperimentScale, out: Path, device: str
 ) -> tuple[Pipeline, list[VariantRun]]:
@@ -85,11 +74,10 @@ def run_experiment(
     collected: dict[Source, Collected] = {}
     for source in dict.fromkeys(s for v in variants for s in v.sources):  # record each source once, in order
         collected[source] = collect(pipe, scale, source)
-    height = policy_resolution(scale)
     datasets: dict[Source, list[Path]] = {}
     for source, data in collected.items():
         parts = convert(pipe, data)
-        datasets[source] = [pipe.resize(p, height) for p in parts] if height else parts
+        datasets[source] = [pipe.resize(p, scale.resize) for p in parts] if scale.resize else parts
     runs: dict[str, VariantRun] = {}
     trainings: dict[str, tuple[Path, tuple[str, ...]]] = {}  # training name -> its dataset and recipe's flags
     for v in variants:

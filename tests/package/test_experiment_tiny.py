@@ -116,7 +116,8 @@ def test_handover_protocols_at_tiny_scale_killed_and_resumed(
     assert all(d["task"] == "handover_wine" for v in scene.values() for d in v["data"] if d["kind"] != "human")
     for v in scene.values():
         assert v["eval_task"] == "handover_wine_scene_gen"
-        assert (work / f"eval_{v['training']}_handover_wine_scene_gen_test" / "eval_info.json").is_file()
+        [evaluation] = (work / f"eval_{v['training']}_handover_wine_scene_gen_test").glob("*/eval_info.json")
+        assert json.loads(evaluation.read_text())["overall"]["n_episodes"] == 1
 
 
 @pytest.mark.slow(seconds=400)

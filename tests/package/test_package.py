@@ -22,6 +22,7 @@ def test_distribution_is_discovered_by_lerobot() -> None:
         "lerobot-emma-resize-dataset",
         "lerobot-emma-merge",
         "lerobot-emma-demo",
+        "lerobot-emma-experiment",
     }
     for name, entry_point in scripts.items():
         assert callable(entry_point.load()), name  # each script's module imports and names a function
