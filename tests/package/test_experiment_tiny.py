@@ -68,7 +68,7 @@ def _command(console_script: Callable[[str], str], tmp_path: Path) -> list[str]:
     return [console_script("lerobot-emma-experiment"), "--scale=tiny", f"--out={out}", f"--results_dir={results}"]
 
 
-@pytest.mark.slow(seconds=320)
+@pytest.mark.slow(seconds=265)
 def test_handover_protocols_at_tiny_scale_killed_and_resumed(
     tmp_path: Path, console_script: Callable[[str], str], run_command: RunCommand
 ) -> None:
@@ -120,7 +120,7 @@ def test_handover_protocols_at_tiny_scale_killed_and_resumed(
         assert json.loads(evaluation.read_text())["overall"]["n_episodes"] == 1
 
 
-@pytest.mark.slow(seconds=400)
+@pytest.mark.slow(seconds=425)
 def test_push_chair_table_service_and_grocery_protocols_at_tiny_scale(
     tmp_path: Path, console_script: Callable[[str], str], run_command: RunCommand
 ) -> None:
