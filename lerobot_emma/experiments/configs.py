@@ -136,8 +136,8 @@ SCALES: dict[str, ExperimentScale] = {
 class ExperimentConfig(draccus.ChoiceRegistry, abc.ABC):
     """A protocol of the paper's Sec. V: its variants and comparisons, from its data budgets."""
 
-    task: str = "handover_wine"
-    static_episodes: int = 50  # the static robot demonstrations every variant shares
+    task: str = "handover_wine"  # the task every variant is trained for and tested on (envs/tasks.py)
+    static_episodes: int = 50  # the static robot demonstrations every variant shares (paper scale)
 
     @property
     def type(self) -> str:
@@ -160,8 +160,8 @@ class H1Config(ExperimentConfig):
     """H1: EMMA (static demos + human minutes) against Mobile ALOHA (the same static demos + the same minutes of
     mobile teleoperation, its measured base velocity, no phase modulation). Paper, handover_wine: 82% vs 52%."""
 
-    minutes: float = 60.0
-    paper_emma: float | None = 0.82
+    minutes: float = 60.0  # human minutes (EMMA) = mobile teleoperation minutes (Mobile ALOHA), paper scale
+    paper_emma: float | None = 0.82  # the paper's full-task success, beside the measured one
     paper_mobile_aloha: float | None = 0.52
 
     def variants(self) -> list[Variant]:
@@ -200,7 +200,7 @@ class H2Config(ExperimentConfig):
     """H2 on handover_wine: EMMA against w/o retargeting (raw human head motion as navigation labels; the paper: 30
     points lower) and w/o phase identification (EMMA's checkpoint without phase modulation; the paper: 0%)."""
 
-    minutes: float = 60.0
+    minutes: float = 60.0  # human minutes of every variant, paper scale
 
     def variants(self) -> list[Variant]:
         human = Source("human", self.minutes, self.task)
@@ -221,7 +221,7 @@ class H3Config(ExperimentConfig):
     """H3: fixed static demos, human minutes (EMMA) against mobile teleoperation minutes (Mobile ALOHA) at four
     points. Paper: EMMA 0.36 -> 0.82, Mobile ALOHA 0.26 -> 0.52 from 15 to 60 minutes (the ends in the text)."""
 
-    points: tuple[float, ...] = (15.0, 30.0, 45.0, 60.0)
+    points: tuple[float, ...] = (15.0, 30.0, 45.0, 60.0)  # minutes of human / mobile teleoperation data, paper scale
 
     def variants(self) -> list[Variant]:
         rows = []
@@ -244,9 +244,9 @@ class UnseenSceneConfig(ExperimentConfig):
     """EMMA trained on H1's data plus human minutes in handover_wine_scene_gen (the person anywhere in 5 m x 2 m; no
     robot data from it), against H1's Mobile ALOHA, both tested in the new scene. Paper: 54% vs unable to grasp."""
 
-    minutes: float = 60.0
-    scene_minutes: float = 30.0
-    scene_task: str = "handover_wine_scene_gen"
+    minutes: float = 60.0  # H1's minutes (human for EMMA, mobile teleoperation for Mobile ALOHA), paper scale
+    scene_minutes: float = 30.0  # EMMA's human minutes in the new scene
+    scene_task: str = "handover_wine_scene_gen"  # the new scene, where both are tested
 
     def variants(self) -> list[Variant]:
         human = Source("human", self.minutes, self.task)
@@ -268,9 +268,9 @@ class PushChairConfig(ExperimentConfig):
     robot minutes only (paper: 10 + 20 against 30 minutes, comparable). No static demonstrations."""
 
     task: str = "push_chair"
-    robot_minutes: float = 10.0
-    human_minutes: float = 20.0
-    baseline_minutes: float = 30.0
+    robot_minutes: float = 10.0  # EMMA's mobile robot minutes, paper scale
+    human_minutes: float = 20.0  # EMMA's human minutes
+    baseline_minutes: float = 30.0  # Mobile ALOHA's mobile robot minutes
 
     def variants(self) -> list[Variant]:
         emma = (Source("mobile", self.robot_minutes, self.task), Source("human", self.human_minutes, self.task))
