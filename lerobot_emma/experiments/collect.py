@@ -2,10 +2,10 @@
 static episodes) are met, then the shortest prefix of whole kept episodes that meets it.
 
 A stream (one kind of demonstration in one task) is recorded in rounds of ``round_episodes`` episodes, round ``r``
-on seeds ``first + r * round_episodes ..``, each round its own stage (``raw_<stream>_s<seed>``): every budget of the
-same stream takes a prefix of the same episodes, so a larger budget later (another protocol in the same ``--out``,
-H3's next point) records only the rounds it adds. Robot demonstrations the expert did not complete are not kept
-(:func:`lerobot_emma.learn_protocol.successful_episodes`); the budget counts kept ones only.
+on seeds ``first + r * round_episodes ..``, each round its own stage (``raw_<kind>_<task>_s<seed>``, robot ones
+``raw_robot_...``): every budget of the same stream takes a prefix of the same episodes, so a larger budget later
+(another protocol in the same ``--out``, H3's next point) records only the rounds it adds. Robot demonstrations the
+expert did not complete are not kept; the budget counts kept ones only.
 """
 
 from __future__ import annotations
