@@ -17,6 +17,8 @@ import draccus
 
 # The Mobile ALOHA baseline's training flags (paper Sec. V): no phase modulation, its navigation action the base
 # velocity the robot measured (its mobile demonstrations are converted with ``--convert.base_velocity=odometry``).
+# With the CPU preset its navigation pass has no yaw augmentation (that turns pose targets; it has no human samples to
+# turn anyway), so it reads the ego image's full width where EMMA's reads the central 44 of 64 columns.
 MOBILE_ALOHA_FLAGS = ("--policy.use_phase_modulation=false", "--policy.navigation_target=velocity")
 NO_PHASE_FLAGS = ("--policy.use_phase_modulation=false",)
 # Training recipes by name: a training run is named by its recipe and its data, so that two variants (of the same

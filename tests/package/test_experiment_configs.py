@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+import draccus
 import pytest
 
 from lerobot_emma.datasets.outcomes import OUTCOMES_FILE
@@ -22,6 +23,7 @@ from lerobot_emma.experiments.configs import (
     Variant,
 )
 from lerobot_emma.experiments.report import comparison_summary, plot_scaling
+from lerobot_emma.policies.emma.configuration_emma import EmmaConfig
 from lerobot_emma.scripts import experiment
 
 PROTOCOLS = (
@@ -200,3 +202,12 @@ def test_scaling_figure_only_where_a_recipe_has_several_budgets(tmp_path: Path) 
     assert plot_scaling(h3, tmp_path / "scaling.png").stat().st_size > 1000
     h2 = [_summary("emma", 60.0, 60.2, 0.5), _summary("emma", 60.0, 60.2, 0.3)]  # w/o retargeting: same minutes
     assert plot_scaling(h2, tmp_path / "h2.png") is None and not (tmp_path / "h2.png").exists()
+
+
+@pytest.mark.parametrize("scale", sorted(SCALES))
+@pytest.mark.parametrize("recipe", sorted(RECIPES))
+def test_every_recipe_is_a_valid_policy_config_at_every_scale(scale: str, recipe: str) -> None:
+    """The flags lerobot-train gets (the scale's policy flags, then the recipe's) build an EmmaConfig."""
+    flags = [*SCALES[scale].policy_args, *RECIPES[recipe], "--policy.device=cpu"]
+    config = draccus.parse(EmmaConfig, args=[f"--{flag.removeprefix('--policy.')}" for flag in flags])
+    assert config.use_phase_modulation == (recipe == "emma")

@@ -29,6 +29,15 @@ def test_preset_fills_defaults_and_explicit_values_win() -> None:
         EmmaConfig(preset="gpu")
 
 
+def test_preset_with_a_velocity_head_keeps_its_yaw_pass_off() -> None:
+    """Mobile ALOHA at the CPU scale: the preset's yaw pass turns future poses, which a velocity head has none of
+    (an explicit yaw with velocity targets stays refused)."""
+    config = EmmaConfig(preset="cpu", navigation_target="velocity", device="cpu")
+    assert config.transfer_ego_yaw_rad == 0.0 and config.image_size == PRESETS["cpu"]["image_size"]
+    with pytest.raises(ValueError, match="transfer_ego_yaw_rad"):
+        EmmaConfig(navigation_target="velocity", transfer_ego_yaw_rad=0.3, transfer_inputs="shared", device="cpu")
+
+
 @pytest.mark.parametrize("native", [True, False])
 def test_preset_autocasts_to_bf16_only_where_bf16_is_native(monkeypatch: pytest.MonkeyPatch, native: bool) -> None:
     """An AVX2-only CPU emulates bf16: the preset's training step measured 3.0 s there against 0.2 s in fp32."""

@@ -118,7 +118,8 @@ class EmmaConfig(PreTrainedConfig):
 
     Args (beyond LeRobot's ``PreTrainedConfig``):
         preset: name in :data:`PRESETS` (``cpu``); every field still at its default takes the preset's value,
-            explicit flags that differ from the default win. Expanded at construction (saved as None).
+            explicit flags that differ from the default win (with ``navigation_target=velocity`` its yaw pass stays
+            off). Expanded at construction (saved as None).
         chunk_size: K = M, action steps predicted per call (M learnable action tokens).
         n_action_steps: steps executed from each chunk before re-planning (3 = 10 Hz at 30 fps).
         temporal_ensemble_coeff: ACT's temporal ensembling at inference (LeRobot's ``ACTTemporalEnsembler``):
@@ -353,6 +354,8 @@ class EmmaConfig(PreTrainedConfig):
         for key, value in PRESETS[name].items():
             if key == "use_amp":
                 value = value and bf16_autocast_is_native(self.device)
+            if key == "transfer_ego_yaw_rad" and self.navigation_target != "poses":
+                continue  # the yaw pass re-expresses future poses: a velocity head (Mobile ALOHA's) has none to turn
             if getattr(self, key) == defaults[key]:
                 setattr(self, key, value)
         self.preset = None
