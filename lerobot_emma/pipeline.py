@@ -443,6 +443,11 @@ def evaluation_name(variant: str, seeds: str, checkpoint: Path, eval_flags: tupl
     return f"{variant}_{seeds}/{checkpoint.parent.name}{setting_suffix(eval_flags)}"
 
 
+def evaluated_as(pipe: Pipeline, name: str, task: str | None) -> str:
+    """The name a training's evaluations go under: its own, with the task appended when it is not the pipeline's."""
+    return name if task in (None, pipe.task) else f"{name}_{task}"
+
+
 def learn_variant(
     pipe: Pipeline,
     name: str,
@@ -456,7 +461,7 @@ def learn_variant(
     """Train ``name`` on ``dataset`` with ``extra`` flags, validate every checkpoint under every inference setting
     (``lerobot-eval`` flags), test the chosen pair once; evaluated on ``task`` (default: the pipeline's)."""
     pipe.train(name, dataset, extra)
-    evaluated = name if task in (None, pipe.task) else f"{name}_{task}"  # the evaluations' name
+    evaluated = evaluated_as(pipe, name, task)
     checkpoints = pipe.checkpoints(name)
     expected = pipe.scale.checkpoints
     if len(checkpoints) != expected:

@@ -18,7 +18,7 @@ from lerobot_emma.experiments.collect import Collected, collect, convert
 from lerobot_emma.experiments.configs import RECIPES, ExperimentConfig, ExperimentScale, Source, Variant
 from lerobot_emma.learn_protocol import SeedPlan
 from lerobot_emma.learn_report import VariantResult
-from lerobot_emma.pipeline import Pipeline, Scale, evaluation_name, learn_variant
+from lerobot_emma.pipeline import Pipeline, Scale, evaluated_as, evaluation_name, learn_variant
 
 
 @dataclass
@@ -119,10 +119,9 @@ def run_experiment(
             continue
         parent = runs[r.variant.checkpoint_of]
         task = r.variant.eval_task or config.task
-        evaluated = r.training if task == config.task else f"{r.training}_{task}"
         flags = r.variant.eval_flags
         folder = pipe.evaluate(
-            evaluation_name(evaluated, "test", parent.checkpoint, flags),
+            evaluation_name(evaluated_as(pipe, r.training, task), "test", parent.checkpoint, flags),
             parent.checkpoint,
             flags,
             seed=seeds.test.start,
