@@ -67,6 +67,8 @@ class Scale:
     # learn: how many times the static demonstrations enter EMMA's co-training merge (LeRobot's sampler draws frames
     # uniformly, so this sets the robot share of a batch as the human data grows)
     static_repeat: int = 1
+    # ``--sim.*`` flags of the simulated person's recorder (lerobot-emma-record-human): e.g. how its recordings vary
+    human_sim_args: tuple[str, ...] = ()
 
 
 class Pipeline:
@@ -151,6 +153,7 @@ class Pipeline:
         episodes = self.scale.human_episodes if episodes is None else episodes
         cmd = [str(BIN / "lerobot-emma-record-human"), f"--task={task or self.task}", f"--episodes={episodes}"]
         cmd += [f"--seed={seed}", f"--out={folder}", f"--sim.image_size={self.scale.image_size}"]
+        cmd += list(self.scale.human_sim_args)
         title = "record simulated-person Aria recordings" + ("" if name == "human" else f" ({name})")
         self.run(title, cmd, folder / "episodes.json")
         return folder

@@ -20,6 +20,12 @@ class HumanDemoConfig:
     walk_speed: float = 0.9  # mean forward walking speed (m/s)
     turn_rate: float = 1.6  # mean in-place turn rate (rad/s)
     hand_noise_m: float = 0.001
+    # How much one recording's way of working differs from the next (real demonstrators neither stand on the same
+    # spot nor back away the same distance every time); the defaults give every seed the same path near the table.
+    # ``handover_wine`` only. Uniform half ranges of the standing place (each axis) and heading at the table:
+    stance_jitter_m: float = 0.0
+    stance_jitter_rad: float = 0.0
+    back_step_m: tuple[float, float] = (0.4, 0.4)  # range of the back step's length after the pick
     device_start_us: int = 12_000_000  # device clock at the first sample
     utc_start_ns: int = 1_700_000_000_000_000_000
     render: bool = True
@@ -33,6 +39,9 @@ class HumanDemoConfig:
             "walk_speed": 0.2 <= self.walk_speed <= 1.6,
             "turn_rate": 0.3 <= self.turn_rate <= 3.0,
             "hand_noise_m": 0.0 <= self.hand_noise_m <= 0.05,
+            "stance_jitter_m": 0.0 <= self.stance_jitter_m <= 0.1,
+            "stance_jitter_rad": 0.0 <= self.stance_jitter_rad <= 0.5,
+            "back_step_m": len(self.back_step_m) == 2 and 0.2 <= self.back_step_m[0] <= self.back_step_m[1] <= 1.0,
             "device_start_us": self.device_start_us >= 0,
         }
         for name, ok in checks.items():
@@ -43,6 +52,11 @@ class HumanDemoConfig:
                 f"HumanDemoConfig.camera_model must be one of {sorted(CAMERA_MODELS)}, got {self.camera_model!r}"
             )
         _ = self.camera  # validates size and field of view
+
+    @property
+    def varies_work(self) -> bool:
+        """Whether recordings vary the stance and back step (see :attr:`stance_jitter_m`)."""
+        return bool(self.stance_jitter_m or self.stance_jitter_rad or self.back_step_m != (0.4, 0.4))
 
     @property
     def camera(self) -> EgoCamera:

@@ -88,10 +88,14 @@ SCALES = {
     # demonstrations: closed loop, EMMA left its demonstrations within 10 steps and, a little off them, re-planned
     # back to an earlier pose and hovered; demonstrations that start off the path and return to it show what to do
     # there. 0.015 rad (about 1 cm at the gripper): at 0.02 the expert collided in 10 of 24 episodes; 130 recorded
-    # keep about as many as 100 clean ones did.
+    # keep about as many as 100 clean ones did. The simulated person varies where it stands at the table and how far
+    # it backs away (HumanDemoConfig.stance_jitter_m): with one path near the table for every seed (runs 1-25), the
+    # phase head told the pick from the walk by where the table sat in view, and the robot, a few centimetres and
+    # degrees off that path after its pick, read "pick" and stood still (P(nav) 0.98 -> 0.29 after a 0.09-rad turn).
     "learn": Scale(
         *(40, 130, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
-        *(3, 5, 2, 64, 5, 0.5, True, 0.015),
+        *(3, 5, 2, 64, 5, 0.5, True, 0.015, 1),
+        human_sim_args=("--sim.stance_jitter_m=0.05", "--sim.stance_jitter_rad=0.3", "--sim.back_step_m=[0.3,0.8]"),
     ),
 }
 LEARN = "learn"

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from lerobot_emma.geometry import wrap_angle
 from lerobot_emma.human_sim.config import HumanDemoConfig
 from lerobot_emma.human_sim.locomotion import CLEARANCE, clearance, route, turn_in_place, walk
 from lerobot_emma.human_sim.motion import (
@@ -48,6 +49,8 @@ TABLE, DEMONSTRATOR, RECIPIENT = 0, 1, 2  # glass holders
 class HandoverWineMotion(MotionScript):
     """The scripted handover_wine behaviour for one scene (see the module docstring)."""
 
+    varies_work = True
+
     def __init__(
         self,
         glass_start: np.ndarray,
@@ -68,6 +71,13 @@ class HandoverWineMotion(MotionScript):
         self._glance = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.45, 0.7))
         self._side = float(rng.choice([-1.0, 1.0]))
         self._away_turn = float(rng.choice([-1.0, 1.0]) * rng.uniform(2.3, 2.9))
+        # The stance at the table (offset in the glass's frame, heading) and the back step: drawn only when the config
+        # varies them, so that the default person's seeds stay as they were.
+        self._stance_offset, self._stance_yaw, self._back_step = np.zeros(2), 0.0, config.back_step_m[0]
+        if config.varies_work:
+            self._stance_offset = rng.uniform(-1.0, 1.0, 2) * config.stance_jitter_m
+            self._stance_yaw = float(rng.uniform(-1.0, 1.0) * config.stance_jitter_rad)
+            self._back_step = float(rng.uniform(*config.back_step_m))
         self._script()
 
     @classmethod
@@ -96,13 +106,13 @@ class HandoverWineMotion(MotionScript):
         rec_local = to_body_frame(self.recipient_grasp, np.array([rx, ry, ryaw]))[:2]  # grasp site, recipient frame
         want = np.array([0.44, -0.12])  # where our right palm-ish point should meet it, our frame
         stance_h = np.array([rx, ry]) + to_rec @ (rec_local + want)  # recipient-frame offset, facing each other
-        yaw0 = 0.0
-        body0 = np.array([g[0] - 0.45, g[1] + 0.12, yaw0])
+        yaw0 = self._stance_yaw
+        body0 = np.array([*(g[:2] + rz(np.array(yaw0))[:2, :2] @ (np.array([-0.45, 0.12]) + self._stance_offset)), yaw0])
         # palm for grasping the stem: palm normal (+y body for the right hand) points to the stem
         left0 = rz(np.array(yaw0))[:, 1]
         palm_grasp = stem - PALM_TO_STEM * left0
         fwd0 = rz(np.array(yaw0))[:, 0]
-        look = math.atan2(g[1] - body0[1], g[0] - body0[0])
+        look = yaw0 + wrap_angle(math.atan2(g[1] - body0[1], g[0] - body0[0]) - yaw0)  # head yaw toward the glass
 
         r_rest = np.array([0.27, -0.19, 0.9])
         l_rest = np.array([0.26, 0.2, 0.86])
@@ -112,26 +122,26 @@ class HandoverWineMotion(MotionScript):
 
         # 1. pick_glass (manipulation) ---------------------------------------------------------
         t = 0.0
-        k.set(t, xy=body0[:2], yaw=yaw0, head=look * 0.7, pitch=pitch_table, rh=r_rest, lh=l_rest)
+        k.set(t, xy=body0[:2], yaw=yaw0, head=yaw0 + (look - yaw0) * 0.7, pitch=pitch_table, rh=r_rest, lh=l_rest)
         t = 0.6
         k.set(t, rh=r_rest)
         t = 1.5
         k.set(t, rh=to_body_frame(palm_grasp - 0.08 * fwd0 + np.array([0, 0, 0.03]), body0))
         t = 2.0
-        k.set(t, rh=to_body_frame(palm_grasp, body0), head=look * 0.8)
+        k.set(t, rh=to_body_frame(palm_grasp, body0), head=yaw0 + (look - yaw0) * 0.8)
         self._t_grasp = 2.3
         t = 2.3
         k.set(t, rh=to_body_frame(palm_grasp, body0), pitch=pitch_table)
         t = 3.0
         k.set(t, rh=to_body_frame(palm_grasp + np.array([0, 0, 0.15]), body0))
         t = 3.7
-        k.set(t, rh=r_carry, head=0.0, pitch=pitch_walk, lh=l_rest, xy=body0[:2], yaw=yaw0)
+        k.set(t, rh=r_carry, head=yaw0, pitch=pitch_walk, lh=l_rest, xy=body0[:2], yaw=yaw0)
         self.segments.append(Segment("pick_glass", MANIPULATION, 0.0, t))
 
         # 2. walk_to_person (navigation) -------------------------------------------------------
         t0 = t
-        back = body0[:2] - 0.4 * fwd0[:2]
-        t += 0.8
+        back = body0[:2] - self._back_step * fwd0[:2]
+        t += 2.0 * self._back_step  # 0.5 m/s
         k.set(t, xy=back, lh=l_side)
         # turn in place toward the first walking waypoint, the head leading
         side_dir = rz(np.array(yaw_h))[:2, 1] * self._side  # side step from stance_h + side offset
