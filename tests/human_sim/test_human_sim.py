@@ -483,3 +483,50 @@ def test_grocery_person_bags_the_groceries_and_alg1_finds_its_phases(tmp_path: P
     assert GroceryShopping.name == truth["task"]
     times, _, diag = recording_phases(rec.root, 30.0)
     assert mean_over_frames(diag.labels, human_sim.ground_truth_phases(rec.root, times)) >= 0.92
+
+
+def _handover_motion(config: human_sim.HumanDemoConfig, seed: int):
+    from lerobot_emma.human_sim.motions.handover_wine import HandoverWineMotion
+
+    person = (-1.5, -3.0, 1.0)
+    grasp = task_scene.person_hand_pose(person)[0]
+    return HandoverWineMotion(
+        np.array([0.78, 0.05, 0.76]), grasp, person, 0.12, 0.06, np.random.default_rng(seed), config
+    )
+
+
+def _stance_and_back_step(motion) -> tuple[np.ndarray, float, float]:
+    """The glass in the person's body frame at the start, their heading there, and how far they walk before turning."""
+    from lerobot_emma.human_sim.motion import rz
+
+    walk = next(s for s in motion.segments if s.name == "walk_to_person")
+    channels = motion.channels_at(np.linspace(0.0, walk.end, 5000), "xy", "yaw")
+    xy, yaw = channels["xy"], channels["yaw"].reshape(-1)
+    glass_local = rz(np.array(-yaw[0]))[:2, :2] @ (motion.glass_start[:2] - xy[0])
+    turn_starts = int(np.argmax(np.abs(yaw - yaw[0]) > 1e-3))
+    return glass_local, float(yaw[0]), float(np.linalg.norm(xy[turn_starts] - xy[0]))
+
+
+def test_varied_person_stands_and_backs_away_within_its_ranges() -> None:
+    """``--sim.stance_jitter_m/_rad`` and ``--sim.back_step_m``: each seed's stance (where the glass is in the person's
+    body frame, their heading) and back step lie in their ranges and differ between seeds; the default person keeps
+    the script's one stance (the glass 0.45 m ahead, 0.12 m right) and 0.4-m back step for every seed."""
+    for seed in range(3):
+        glass, heading, back = _stance_and_back_step(_handover_motion(human_sim.HumanDemoConfig(), seed))
+        np.testing.assert_allclose([*glass, heading, back], [0.45, -0.12, 0.0, 0.4], atol=1e-9)
+    varied = human_sim.HumanDemoConfig(stance_jitter_m=0.05, stance_jitter_rad=0.3, back_step_m=(0.3, 0.8))
+    stances = np.array([np.hstack(_stance_and_back_step(_handover_motion(varied, seed))) for seed in range(20)])
+    assert np.all(np.abs(stances[:, :2] - [0.45, -0.12]) <= 0.05 + 1e-9)
+    assert np.all(np.abs(stances[:, 2]) <= 0.3) and np.all(
+        (stances[:, 3] >= 0.3 - 1e-6) & (stances[:, 3] <= 0.8 + 1e-6)
+    )
+    assert np.all(np.ptp(stances, axis=0) > [0.05, 0.05, 0.3, 0.25])  # spread over most of each range
+
+
+def test_stance_variation_is_refused_where_a_task_does_not_implement_it(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="handover_wine only"):
+        human_sim.record_episode(
+            tmp_path / "a", "push_chair", 0, human_sim.HumanDemoConfig(image_size=64, back_step_m=(0.3, 0.5))
+        )
+    with pytest.raises(ValueError, match="back_step_m"):
+        human_sim.HumanDemoConfig(back_step_m=(0.8, 0.3))

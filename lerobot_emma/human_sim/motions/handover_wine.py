@@ -107,7 +107,9 @@ class HandoverWineMotion(MotionScript):
         want = np.array([0.44, -0.12])  # where our right palm-ish point should meet it, our frame
         stance_h = np.array([rx, ry]) + to_rec @ (rec_local + want)  # recipient-frame offset, facing each other
         yaw0 = self._stance_yaw
-        body0 = np.array([*(g[:2] + rz(np.array(yaw0))[:2, :2] @ (np.array([-0.45, 0.12]) + self._stance_offset)), yaw0])
+        body0 = np.array(
+            [*(g[:2] + rz(np.array(yaw0))[:2, :2] @ (np.array([-0.45, 0.12]) + self._stance_offset)), yaw0]
+        )
         # palm for grasping the stem: palm normal (+y body for the right hand) points to the stem
         left0 = rz(np.array(yaw0))[:, 1]
         palm_grasp = stem - PALM_TO_STEM * left0
