@@ -64,6 +64,8 @@ class Scale:
     lossless_video: bool = False  # record and convert with lossless video (frames decode as the cameras rendered)
     # learn: DART noise (``--robot.joint_noise_rad``) on the arms while recording the training static demonstrations
     static_joint_noise_rad: float = 0.0
+    # learn: where the static demonstrations' base starts, off the scene's start pose (``--robot.base_start_noise``)
+    static_base_start_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # learn: how many times the static demonstrations enter EMMA's co-training merge (LeRobot's sampler draws frames
     # uniformly, so this sets the robot share of a batch as the human data grows)
     static_repeat: int = 1
@@ -211,7 +213,8 @@ class Pipeline:
         task: str | None = None,
     ) -> Path:
         """``emma_expert`` episodes on seeds ``seed..``, as fast as the simulation runs (the sim recorder); ``noise``:
-        ``--robot.joint_noise_rad`` (DART: the arms execute the command plus noise, the command is recorded)."""
+        ``--robot.joint_noise_rad`` (DART: the arms execute the command plus noise, the command is recorded). Static
+        episodes start off the scene's start pose by up to the scale's ``static_base_start_noise``."""
         root = self.work / f"raw_robot_{name or mode}"
         cmd = [
             sys.executable,
@@ -226,6 +229,8 @@ class Pipeline:
             cmd.append(f"--stop_after_done_s={self.scale.stop_after_done_s}")
         if noise > 0:
             cmd.append(f"--robot.joint_noise_rad={noise}")
+        if mode == "static" and any(self.scale.static_base_start_noise):
+            cmd.append(f"--robot.base_start_noise=[{','.join(map(str, self.scale.static_base_start_noise))}]")
         self.run(f"record {name or mode} robot episodes with the sim recorder", cmd, root / OUTCOMES_FILE)
         return root
 

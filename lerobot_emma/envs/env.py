@@ -27,6 +27,7 @@ collision also logs the robot geom and the world geom that touched (:data:`COLLI
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -139,11 +140,22 @@ class EmmaEnv(gym.Env):
 
     # ---------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """A new episode of the task on ``seed``; ``options={"base_offset": (dx, dy, dyaw)}`` starts the base that far
+        from the scene's start pose (in that pose's frame), the rest of the scene as the seed draws it."""
         super().reset(seed=seed)
         self._episode_seed = seed
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         self._layout = self.task_def.sample_layout(self._rng)
+        offset = (options or {}).get("base_offset")
+        if offset is not None:
+            if np.shape(offset) != (3,) or not np.all(np.isfinite(offset)):
+                raise ValueError(f"reset option base_offset must be finite (dx, dy, dyaw), got {offset!r}")
+            x, y, yaw = self._layout.robot
+            c, s_ = math.cos(yaw), math.sin(yaw)
+            dx, dy, dyaw = (float(v) for v in offset)
+            robot = (x + c * dx - s_ * dy, y + s_ * dx + c * dy, yaw + dyaw)
+            self._layout = dataclasses.replace(self._layout, robot=robot)
         m, d = self.sim.model, self.sim.data
         self.sim.reset(self._layout.robot, READY_JOINTS)
         apply_layout(m, d, self._layout)

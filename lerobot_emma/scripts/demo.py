@@ -92,10 +92,14 @@ SCALES = {
     # it backs away (HumanDemoConfig.stance_jitter_m): with one path near the table for every seed (runs 1-25), the
     # phase head told the pick from the walk by where the table sat in view, and the robot, a few centimetres and
     # degrees off that path after its pick, read "pick" and stood still (P(nav) 0.98 -> 0.29 after a 0.09-rad turn).
+    # The static demonstrations start up to 5 cm and 0.15 rad off the pick stance, as a teleoperator parks the robot:
+    # their frames after the pick (labelled navigation) were all seen from one base pose, and the robot holding the
+    # glass 0.21 rad turned from it read as manipulation (run 26).
     "learn": Scale(
         *(40, 130, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
         *(3, 5, 2, 64, 5, 0.5, True, 0.015, 1),
         human_sim_args=("--sim.stance_jitter_m=0.05", "--sim.stance_jitter_rad=0.3", "--sim.back_step_m=[0.3,0.8]"),
+        static_base_start_noise=(0.05, 0.05, 0.15),
     ),
 }
 LEARN = "learn"

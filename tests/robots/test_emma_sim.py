@@ -110,6 +110,37 @@ def test_dart_noise_moves_the_arm_joints_only_and_keeps_the_rejection_rule(tmp_p
         EmmaSimConfig(joint_noise_rad=-0.1, calibration_dir=tmp_path)
 
 
+def test_base_start_noise_parks_the_base_off_the_start_pose_the_same_way_per_seed(tmp_path: Path) -> None:
+    """``base_start_noise``: each episode's base starts within the half ranges of the scene's start pose (in its frame),
+    the same start for the same seed, the rest of the scene (the person) as the seed draws it without the noise."""
+    half = np.array([0.05, 0.04, 0.15])
+
+    def starts(noise: tuple[float, float, float]) -> list[tuple[np.ndarray, np.ndarray]]:
+        robot = EmmaSim(EmmaSimConfig(image_size=32, static=True, base_start_noise=noise, calibration_dir=tmp_path))
+        robot.connect()
+        try:
+            out = []
+            for _ in range(4):
+                out.append((robot.env.sim.base_pose(), np.asarray(robot.env._layout.person)))
+                robot.new_episode()
+            return out
+        finally:
+            robot.disconnect()
+
+    plain, noisy, again = starts((0.0, 0.0, 0.0)), starts(tuple(half)), starts(tuple(half))
+    offsets = []
+    for (base0, person0), (base, person), (base2, _) in zip(plain, noisy, again, strict=True):
+        c, s = np.cos(base0[2]), np.sin(base0[2])
+        d = base[:2] - base0[:2]
+        offsets.append([c * d[0] + s * d[1], -s * d[0] + c * d[1], base[2] - base0[2]])
+        np.testing.assert_allclose(base2, base, atol=1e-9)
+        np.testing.assert_array_equal(person, person0)
+    offsets = np.abs(np.array(offsets))
+    assert np.all(offsets <= half + 1e-6) and np.all(offsets.max(axis=0) > 0.2 * half)
+    with pytest.raises(ValueError, match="base_start_noise"):
+        EmmaSimConfig(base_start_noise=(0.0, 0.5, 0.0), calibration_dir=tmp_path)
+
+
 def test_robot_starts_a_new_seeded_episode_after_its_episode_time(tmp_path: Path) -> None:
     """The episode time counts from the episode's first observation: lerobot-record starts its episode timer after
     connect() (creating the dataset, warming up), and a clock from connect() put the next scene into the first

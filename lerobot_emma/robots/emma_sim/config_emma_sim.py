@@ -40,6 +40,9 @@ class EmmaSimConfig(RobotConfig):
     # labelled with the way back to it, against compounding errors of a cloned policy. 0: off.
     joint_noise_rad: float = 0.0
     joint_noise_time_s: float = 0.5  # correlation time of the noise (an Ornstein-Uhlenbeck process)
+    # Uniform half ranges (m forward, m left, rad) of where each episode's base starts from the scene's start pose, as
+    # a teleoperator parks the robot a little differently each time; a seed draws the same start. 0: the pose itself.
+    base_start_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -51,3 +54,5 @@ class EmmaSimConfig(RobotConfig):
             raise ValueError("--robot.episode_time_s must be > 0 and --robot.reset_time_s >= 0")
         if self.joint_noise_rad < 0 or self.joint_noise_time_s <= 0:
             raise ValueError("--robot.joint_noise_rad must be >= 0 and --robot.joint_noise_time_s > 0")
+        if len(self.base_start_noise) != 3 or not all(0.0 <= v <= 0.3 for v in self.base_start_noise):
+            raise ValueError(f"--robot.base_start_noise must be 3 values in [0, 0.3], got {self.base_start_noise}")

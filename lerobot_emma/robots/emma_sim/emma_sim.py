@@ -83,7 +83,10 @@ class EmmaSim(Robot):
     def new_episode(self) -> None:
         """Reset the scene with the next seed."""
         self.episode_index += 1
-        self.obs, self.info = self.env.reset(seed=self.config.seed + self.episode_index)
+        seed = self.config.seed + self.episode_index
+        half = np.asarray(self.config.base_start_noise, dtype=float)
+        offset = np.random.default_rng([seed, 0xBA5E]).uniform(-half, half) if half.any() else None
+        self.obs, self.info = self.env.reset(seed=seed, options={"base_offset": offset})
         self._episode_start = None
         self._done_logged = False
         self._noise_rng = np.random.default_rng([self.config.seed + self.episode_index, 0xDA27])
