@@ -64,13 +64,13 @@ class Scale:
     lossless_video: bool = False  # record and convert with lossless video (frames decode as the cameras rendered)
     # learn: DART noise (``--robot.joint_noise_rad``) on the arms while recording the training static demonstrations
     static_joint_noise_rad: float = 0.0
-    # learn: where the static demonstrations' base starts, off the scene's start pose (``--robot.base_start_noise``)
-    static_base_start_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # learn: how many times the static demonstrations enter EMMA's co-training merge (LeRobot's sampler draws frames
     # uniformly, so this sets the robot share of a batch as the human data grows)
     static_repeat: int = 1
     # ``--sim.*`` flags of the simulated person's recorder (lerobot-emma-record-human): e.g. how its recordings vary
     human_sim_args: tuple[str, ...] = ()
+    # learn: where the static demonstrations' base starts, off the scene's start pose (``--robot.base_start_noise``)
+    static_base_start_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class Pipeline:
