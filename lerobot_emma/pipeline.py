@@ -33,6 +33,10 @@ from lerobot_emma.policies.emma.open_loop import open_loop_errors
 from lerobot_emma.report import checkpoint_train_seconds, episode_outcomes, held_commands, load_json
 
 BIN = Path(sys.executable).parent
+# How the demonstrations vary from one recording to the next (the learn protocol's and the experiments' recordings):
+# the simulated person's stance at the table and back step, the static demonstrations' parked base (m, m, rad).
+VARIED_PERSON_ARGS = ("--sim.stance_jitter_m=0.05", "--sim.stance_jitter_rad=0.3", "--sim.back_step_m=[0.3,0.8]")
+STATIC_BASE_START_NOISE = (0.05, 0.05, 0.15)
 
 
 def task_text(task: str) -> str:

@@ -54,6 +54,8 @@ def pipeline_scale(scale: ExperimentScale) -> Scale:
         stop_after_done_s=scale.stop_after_done_s,
         lossless_video=scale.lossless_video,
         static_joint_noise_rad=scale.static_joint_noise_rad,
+        human_sim_args=scale.human_sim_args,
+        static_base_start_noise=scale.static_base_start_noise,
     )
 
 

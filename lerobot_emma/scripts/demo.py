@@ -54,7 +54,15 @@ from lerobot_emma.learn_protocol import (
 )
 from lerobot_emma.learn_report import LearnRun, ego_pair, write_learn_results
 from lerobot_emma.phase import mean_over_frames, plot_phases
-from lerobot_emma.pipeline import BIN, Pipeline, Scale, dataset_minutes, learn_variant
+from lerobot_emma.pipeline import (
+    BIN,
+    STATIC_BASE_START_NOISE,
+    VARIED_PERSON_ARGS,
+    Pipeline,
+    Scale,
+    dataset_minutes,
+    learn_variant,
+)
 from lerobot_emma.policies.emma.configuration_emma import PRESETS
 from lerobot_emma.report import (
     load_json,
@@ -98,8 +106,8 @@ SCALES = {
     "learn": Scale(
         *(40, 130, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
         *(3, 5, 2, 64, 5, 0.5, True, 0.015, 1),
-        human_sim_args=("--sim.stance_jitter_m=0.05", "--sim.stance_jitter_rad=0.3", "--sim.back_step_m=[0.3,0.8]"),
-        static_base_start_noise=(0.05, 0.05, 0.15),
+        human_sim_args=VARIED_PERSON_ARGS,
+        static_base_start_noise=STATIC_BASE_START_NOISE,
     ),
 }
 LEARN = "learn"
