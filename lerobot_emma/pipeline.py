@@ -33,10 +33,9 @@ from lerobot_emma.policies.emma.open_loop import open_loop_errors
 from lerobot_emma.report import checkpoint_train_seconds, episode_outcomes, held_commands, load_json
 
 BIN = Path(sys.executable).parent
-# How the demonstrations vary from one recording to the next (the learn protocol's and the experiments' recordings):
-# the simulated person's stance at the table and back step, the static demonstrations' parked base (m, m, rad).
+# How the simulated person's recordings vary (its stance at the table, its back step): the learn protocol's and the
+# experiments' recordings.
 VARIED_PERSON_ARGS = ("--sim.stance_jitter_m=0.05", "--sim.stance_jitter_rad=0.3", "--sim.back_step_m=[0.3,0.8]")
-STATIC_BASE_START_NOISE = (0.05, 0.05, 0.15)
 
 
 def task_text(task: str) -> str:
@@ -73,8 +72,6 @@ class Scale:
     static_repeat: int = 1
     # ``--sim.*`` flags of the simulated person's recorder (lerobot-emma-record-human): e.g. how its recordings vary
     human_sim_args: tuple[str, ...] = ()
-    # learn: where the static demonstrations' base starts, off the scene's start pose (``--robot.base_start_noise``)
-    static_base_start_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class Pipeline:
@@ -217,8 +214,7 @@ class Pipeline:
         task: str | None = None,
     ) -> Path:
         """``emma_expert`` episodes on seeds ``seed..``, as fast as the simulation runs (the sim recorder); ``noise``:
-        ``--robot.joint_noise_rad`` (DART: the arms execute the command plus noise, the command is recorded). Static
-        episodes start off the scene's start pose by up to the scale's ``static_base_start_noise``."""
+        ``--robot.joint_noise_rad`` (DART: the arms execute the command plus noise, the command is recorded)."""
         root = self.work / f"raw_robot_{name or mode}"
         cmd = [
             sys.executable,
@@ -233,8 +229,6 @@ class Pipeline:
             cmd.append(f"--stop_after_done_s={self.scale.stop_after_done_s}")
         if noise > 0:
             cmd.append(f"--robot.joint_noise_rad={noise}")
-        if mode == "static" and any(self.scale.static_base_start_noise):
-            cmd.append(f"--robot.base_start_noise=[{','.join(map(str, self.scale.static_base_start_noise))}]")
         self.run(f"record {name or mode} robot episodes with the sim recorder", cmd, root / OUTCOMES_FILE)
         return root
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import draccus
 
-from lerobot_emma.pipeline import STATIC_BASE_START_NOISE, VARIED_PERSON_ARGS
+from lerobot_emma.pipeline import VARIED_PERSON_ARGS
 
 # The Mobile ALOHA baseline's training flags (paper Sec. V): no phase modulation, its navigation action the base
 # velocity the robot measured (its mobile demonstrations are converted with ``--convert.base_velocity=odometry``).
@@ -108,7 +108,6 @@ class ExperimentScale:
     static_joint_noise_rad: float = 0.0  # DART noise on the static demonstrations
     round_episodes: int = 10  # episodes recorded per round until a source's budget is met
     human_sim_args: tuple[str, ...] = ()  # --sim.* flags of the simulated person (how its recordings vary)
-    static_base_start_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the static demonstrations' parked base
 
     def budget(self, source: Source) -> float:
         """``source``'s amount at this scale (static episodes rounded up)."""
@@ -125,7 +124,6 @@ SCALES: dict[str, ExperimentScale] = {
         *(1.0, 1.0, 30_000, 32, 5, 10, 50, 3600, (), 224, 8),
         round_episodes=20,
         human_sim_args=VARIED_PERSON_ARGS,
-        static_base_start_noise=STATIC_BASE_START_NOISE,
     ),
     # This 2-core machine: a quarter of every minutes budget, the paper's static episodes, and the learn protocol's
     # settings (CPU preset at 64 px, lossless video decoded to images, DART noise 0.015 rad, the demonstrations varied).
@@ -135,7 +133,6 @@ SCALES: dict[str, ExperimentScale] = {
         lossless_video=True,
         static_joint_noise_rad=0.015,
         human_sim_args=VARIED_PERSON_ARGS,
-        static_base_start_noise=STATIC_BASE_START_NOISE,
     ),
     # The tests': one demonstration per source, 2 training steps, one validation and one test trial.
     "tiny": ExperimentScale(

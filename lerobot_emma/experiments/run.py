@@ -55,7 +55,6 @@ def pipeline_scale(scale: ExperimentScale) -> Scale:
         lossless_video=scale.lossless_video,
         static_joint_noise_rad=scale.static_joint_noise_rad,
         human_sim_args=scale.human_sim_args,
-        static_base_start_noise=scale.static_base_start_noise,
     )
 
 

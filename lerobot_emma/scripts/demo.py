@@ -56,7 +56,6 @@ from lerobot_emma.learn_report import LearnRun, ego_pair, write_learn_results
 from lerobot_emma.phase import mean_over_frames, plot_phases
 from lerobot_emma.pipeline import (
     BIN,
-    STATIC_BASE_START_NOISE,
     VARIED_PERSON_ARGS,
     Pipeline,
     Scale,
@@ -100,14 +99,10 @@ SCALES = {
     # it backs away (HumanDemoConfig.stance_jitter_m): with one path near the table for every seed (runs 1-25), the
     # phase head told the pick from the walk by where the table sat in view, and the robot, a few centimetres and
     # degrees off that path after its pick, read "pick" and stood still (P(nav) 0.98 -> 0.29 after a 0.09-rad turn).
-    # The static demonstrations start up to 5 cm and 0.15 rad off the pick stance, as a teleoperator parks the robot:
-    # their frames after the pick (labelled navigation) were all seen from one base pose, and the robot holding the
-    # glass 0.21 rad turned from it read as manipulation (run 26).
     "learn": Scale(
         *(40, 130, 50, 20.0, 40.0, 6000, 32, TEST_SEEDS, 1200, ("--policy.preset=cpu",), ("emma", "control")),
         *(3, 5, 2, 64, 5, 0.5, True, 0.015, 1),
         human_sim_args=VARIED_PERSON_ARGS,
-        static_base_start_noise=STATIC_BASE_START_NOISE,
     ),
 }
 LEARN = "learn"
