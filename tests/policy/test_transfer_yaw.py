@@ -59,30 +59,25 @@ def test_turned_targets_are_the_path_seen_from_the_turned_frame() -> None:
     torch.testing.assert_close(got[..., others], raw[..., others])
 
 
-def test_only_navigating_samples_are_turned_and_only_in_training(tiny_dataset):
+def test_only_navigating_human_samples_are_turned_and_only_in_training(tiny_dataset):
     root, _ = tiny_dataset
     config = tiny_config(transfer_inputs="shared", transfer_ego_yaw_rad=0.3, dropout=0.0)  # no other randomness
     policy, pre, _, dataset = make_all(root, config)
-    # Human frames labelled manipulation (2) and navigation (20, 25) at t, robot frames (phase invalid) of which the
-    # last is relabelled navigation, as a static demonstration after its pick is (its base targets stay masked).
+    # Human frames labelled manipulation (2) and navigation (20, 25) at t, robot frames (phase invalid).
     batch = pre(collate(dataset, [2, 20, 25, N_FRAMES + 2, N_FRAMES + 9]))
-    phase, flag = S["phase"].start, schema.ACTION_NAMES.index("valid.phase")
-    batch[schema.ACTION][4, :, phase] = batch[schema.ACTION][4, :, flag] = 1.0
-    navigating = torch.tensor([False, True, True, False, True])
+    navigating = torch.tensor([False, True, True, False, False])
     assert (batch[schema.OBS_EMBODIMENT].flatten().long() == HUMAN).tolist() == [True] * 3 + [False] * 2
     assert (batch[schema.ACTION][:, 0, S["phase"].start] > 0.5).tolist()[:3] == navigating.tolist()[:3]
 
-    def losses() -> dict[str, torch.Tensor]:
-        return policy.per_head_losses(copy.deepcopy(batch))[0]
+    def nav_loss() -> torch.Tensor:
+        return policy.per_head_losses(copy.deepcopy(batch))[0]["nav"]
 
     policy.train()
-    turned = losses()
+    turned = nav_loss()
     policy.eval()
-    straight = losses()
-    assert (turned["nav"][1:3] - straight["nav"][1:3]).abs().min() > 1e-3
-    assert (turned["phase"][navigating] - straight["phase"][navigating]).abs().min() > 1e-6
-    for head in ("nav", "phase"):
-        torch.testing.assert_close(turned[head][~navigating], straight[head][~navigating])
+    straight = nav_loss()
+    assert (turned[navigating] - straight[navigating]).abs().min() > 1e-3
+    torch.testing.assert_close(turned[~navigating], straight[~navigating])
 
 
 def test_the_navigation_pass_reads_the_centre_whatever_the_edges_show(tiny_dataset):

@@ -88,9 +88,6 @@ PRESETS: dict[str, dict[str, object]] = {
         # robot turned a fixed 1.4 rad and drove past the person standing 0.48 rad right of its heading). It reads
         # the central 44 of 64 columns (+-0.6 rad). Only samples labelled navigation at t: with the pick's views
         # turned too (run 19), the robot turned in place at its switch instead of backing away, then stood still.
-        # Robot samples too (the static demonstrations after their pick, base targets masked): trained on human ones
-        # only, the phase head read the robot holding the glass as navigation at its pick stance alone, and 0.21 rad
-        # turned from it as manipulation (run 26: P(nav) 0.96 -> 0.03, the robot stood still from then on).
         "transfer_ego_yaw_rad": 0.3,
         "phase_switch": "wait",  # the paper's ramp turned run 8's base toward later navigation waypoints in the reach
         # No random shift (image_shift stays 0): at 64 px the glass's whole 30-cm range spans 8 ego pixels, and a
@@ -162,7 +159,7 @@ class EmmaConfig(PreTrainedConfig):
             what the navigation and phase heads read; 0 disables it. A person's head pitch changes with the phase
             (about 49 deg down at the table, 20 walking, 35 at the handover) while the robot's camera pitch is fixed,
             so unshifted human images teach the horizon's row as the phase. Never applied at inference.
-        transfer_ego_yaw_rad: training-time random yaw (uniform in +-value; samples labelled navigation at t) of
+        transfer_ego_yaw_rad: training-time random yaw (uniform in +-value; human samples labelled navigation at t) of
             the navigation pass: the ego image it reads moves sideways by the pixels that turn moves the image centre
             (a pinhole camera of ``ego_fov_deg``) and the navigation targets are re-expressed in the turned frame, while
             the waypoint history is not. A person walks with whom they walk to centred in view; this shows them off to

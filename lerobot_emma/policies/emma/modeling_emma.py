@@ -457,7 +457,7 @@ class EmmaPolicy(PreTrainedPolicy):
         if self.training and self.config.transfer_ego_yaw_rad:
             yaw = (torch.rand(emb.shape[0], device=targets.device) * 2 - 1) * self.config.transfer_ego_yaw_rad
             navigating = targets[:, 0, _S["phase"].start] * targets[:, 0, FLAG_PHASE] > 0.5
-            yaw = torch.where(navigating, yaw, torch.zeros_like(yaw))
+            yaw = torch.where((emb == HUMAN) & navigating, yaw, torch.zeros_like(yaw))
             pred = self.model(batch, transfer_yaw=yaw)
             targets = turn_nav_targets(targets, batch[DECODE_MEAN].float(), batch[DECODE_STD].float(), yaw)
         else:
