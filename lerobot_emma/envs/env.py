@@ -41,6 +41,7 @@ from lerobot_emma.embodiment.rig import CAMERA_NAMES
 from lerobot_emma.envs import scene
 from lerobot_emma.envs.sim import READY_JOINTS, EmmaSimulation
 from lerobot_emma.envs.tasks import Task, TaskStatus, make_task
+from lerobot_emma.geometry import se2_compose
 from lerobot_emma.robot_command import CommandRejected
 from lerobot_emma.robot_observation import RobotObservationBuilder
 
@@ -151,10 +152,7 @@ class EmmaEnv(gym.Env):
         if offset is not None:
             if np.shape(offset) != (3,) or not np.all(np.isfinite(offset)):
                 raise ValueError(f"reset option base_offset must be finite (dx, dy, dyaw), got {offset!r}")
-            x, y, yaw = self._layout.robot
-            c, s_ = math.cos(yaw), math.sin(yaw)
-            dx, dy, dyaw = (float(v) for v in offset)
-            robot = (x + c * dx - s_ * dy, y + s_ * dx + c * dy, yaw + dyaw)
+            robot = tuple(float(v) for v in se2_compose(np.asarray(self._layout.robot), np.asarray(offset)))
             self._layout = dataclasses.replace(self._layout, robot=robot)
         m, d = self.sim.model, self.sim.data
         self.sim.reset(self._layout.robot, READY_JOINTS)

@@ -171,10 +171,10 @@ class MotionScript(ABC):
     :attr:`segments` and call :meth:`_finish`; they implement :meth:`from_scene` and :meth:`objects_at`.
     """
 
-    varies_work = False  # whether the script reads HumanDemoConfig's stance and back-step variation
+    implements_work_variation = False  # whether the script reads HumanDemoConfig's stance and back-step variation
 
     def __init__(self, config: HumanDemoConfig, rng: np.random.Generator) -> None:
-        if config.varies_work and not self.varies_work:
+        if config.varies_work and not self.implements_work_variation:
             raise ValueError(
                 f"{type(self).__name__}: --sim.stance_jitter_m, --sim.stance_jitter_rad and --sim.back_step_m are "
                 "implemented for handover_wine only"

@@ -49,7 +49,7 @@ TABLE, DEMONSTRATOR, RECIPIENT = 0, 1, 2  # glass holders
 class HandoverWineMotion(MotionScript):
     """The scripted handover_wine behaviour for one scene (see the module docstring)."""
 
-    varies_work = True
+    implements_work_variation = True
 
     def __init__(
         self,
@@ -114,7 +114,7 @@ class HandoverWineMotion(MotionScript):
         left0 = rz(np.array(yaw0))[:, 1]
         palm_grasp = stem - PALM_TO_STEM * left0
         fwd0 = rz(np.array(yaw0))[:, 0]
-        look = yaw0 + wrap_angle(math.atan2(g[1] - body0[1], g[0] - body0[0]) - yaw0)  # head yaw toward the glass
+        look = wrap_angle(math.atan2(g[1] - body0[1], g[0] - body0[0]) - yaw0)  # the glass's bearing from the body
 
         r_rest = np.array([0.27, -0.19, 0.9])
         l_rest = np.array([0.26, 0.2, 0.86])
@@ -124,13 +124,13 @@ class HandoverWineMotion(MotionScript):
 
         # 1. pick_glass (manipulation) ---------------------------------------------------------
         t = 0.0
-        k.set(t, xy=body0[:2], yaw=yaw0, head=yaw0 + (look - yaw0) * 0.7, pitch=pitch_table, rh=r_rest, lh=l_rest)
+        k.set(t, xy=body0[:2], yaw=yaw0, head=yaw0 + look * 0.7, pitch=pitch_table, rh=r_rest, lh=l_rest)
         t = 0.6
         k.set(t, rh=r_rest)
         t = 1.5
         k.set(t, rh=to_body_frame(palm_grasp - 0.08 * fwd0 + np.array([0, 0, 0.03]), body0))
         t = 2.0
-        k.set(t, rh=to_body_frame(palm_grasp, body0), head=yaw0 + (look - yaw0) * 0.8)
+        k.set(t, rh=to_body_frame(palm_grasp, body0), head=yaw0 + look * 0.8)
         self._t_grasp = 2.3
         t = 2.3
         k.set(t, rh=to_body_frame(palm_grasp, body0), pitch=pitch_table)
